@@ -1,0 +1,1 @@
+"""Reference matchers (adapters) for HardMatch. Heavy imports live inside each adapter module."""

@@ -1,0 +1,87 @@
+"""The ``hardmatch`` command line. ``main(argv) -> int``; the one place that turns typed
+errors into messages and exit codes.
+
+Each sub-command lives in its own module, which defines ``add_arguments(parser)`` and
+``run(args) -> int``. The table below is the whole list: adding a command is one row.
+"""
+from __future__ import annotations
+
+import argparse
+import importlib
+import logging
+import sys
+
+from . import __version__
+from .errors import HardMatchError
+
+log = logging.getLogger("hardmatch")
+
+#: command -> (module, one-line help)
+COMMANDS: dict[str, tuple[str, str]] = {
+    "eval": ("hardmatch.commands.eval_cmd", "evaluate a method on a dataset (official protocol)"),
+    "merge": ("hardmatch.commands.merge_cmd", "join the run folders of --shard runs"),
+    "check": ("hardmatch.check", "validate a dataset and list every problem"),
+    "download": ("hardmatch.download", "fetch and unpack the official HardMatch release"),
+    "methods": ("hardmatch.commands.methods_cmd", "list the registered methods and their weights"),
+    "weights": ("hardmatch.weights", "list, fetch, import or verify model weights"),
+    "leaderboard": ("hardmatch.report.leaderboard_cmd", "build a leaderboard from result files"),
+    "view": ("hardmatch.report.view_cmd", "static HTML pages of a run, pair by pair"),
+    "compare": ("hardmatch.report.compare_cmd", "per-pair and per-group differences of two runs"),
+    "scrape": ("hardmatch.scrape.cli", "crawl Wikimedia Commons categories into a manifest"),
+    "stats": ("hardmatch.scrape.stats_cmd", "dataset figures of a manifest"),
+    "pairs": ("hardmatch.mining.cli", "sample, score and filter candidate pairs"),
+    "build": ("hardmatch.mining.build_cmd", "build a release in the official layout"),
+    "annotate": ("annotator.cli", "the click-annotation GUI: triage, label, verify"),
+    "human-baseline": ("annotator.human_baseline", "pixel errors of verify sessions"),
+}
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="hardmatch", description="The HardMatch benchmark toolkit.")
+    p.add_argument("--version", action="version", version=f"hardmatch {__version__}")
+    p.add_argument("-v", "--verbose", action="count", default=0, help="more log output (-vv: debug)")
+    p.add_argument("-q", "--quiet", action="store_true", help="only warnings and errors")
+    sub = p.add_subparsers(dest="command", metavar="COMMAND")
+    for name, (module, help_) in COMMANDS.items():
+        sp = sub.add_parser(name, help=help_, description=help_)
+        sp.set_defaults(_module=module)
+    return p
+
+
+def _setup_logging(verbose: int, quiet: bool) -> None:
+    level = logging.WARNING if quiet else (logging.DEBUG if verbose > 1 else logging.INFO)
+    logging.basicConfig(level=level, format="%(levelname)s %(name)s: %(message)s", stream=sys.stderr)
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    parser = build_parser()
+    # Parse the command name first, then let its module add its own arguments.
+    pre, _ = parser.parse_known_args(argv)
+    if pre.command is None:
+        parser.print_help(sys.stderr)
+        return 2
+    module_name = COMMANDS[pre.command][0]
+    try:
+        module = importlib.import_module(module_name)
+    except ModuleNotFoundError as e:
+        if e.name and module_name.startswith(e.name):
+            print(f"hardmatch: command {pre.command!r} is not available in this install ({e})", file=sys.stderr)
+            return 2
+        raise
+    sub_action = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    module.add_arguments(sub_action.choices[pre.command])
+    args = parser.parse_args(argv)
+    _setup_logging(args.verbose, args.quiet)
+    try:
+        return int(module.run(args) or 0)
+    except HardMatchError as e:
+        print(f"hardmatch {pre.command}: error: {e}", file=sys.stderr)
+        return e.exit_code
+    except KeyboardInterrupt:
+        print(f"hardmatch {pre.command}: interrupted", file=sys.stderr)
+        return 130
+
+
+def entry() -> None:  # console script
+    sys.exit(main())

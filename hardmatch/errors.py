@@ -1,0 +1,62 @@
+"""Typed errors of the toolkit.
+
+Library code raises these; only :mod:`hardmatch.cli` turns them into a message and an exit code.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+
+class HardMatchError(Exception):
+    """Base of every error the toolkit raises on purpose."""
+
+    exit_code = 1
+
+
+class ConfigError(HardMatchError):
+    """A bad option, config value or command-line argument."""
+
+    exit_code = 2
+
+
+class UnknownMethodError(ConfigError):
+    """A method name that is not in the registry (the message suggests close names)."""
+
+
+class MissingExtraError(HardMatchError):
+    """An optional dependency is not installed; the message names the install command."""
+
+    exit_code = 3
+
+
+class WeightsError(HardMatchError):
+    """Model weights are missing or do not verify; the message names file, URL and command."""
+
+    exit_code = 3
+
+
+class NetworkError(HardMatchError):
+    """A download or API call failed (offline, refused, bad status)."""
+
+    exit_code = 4
+
+
+class DatasetError(HardMatchError):
+    """A dataset file is missing or malformed. Carries the file and, where known, the line."""
+
+    def __init__(self, message: str, path: str | Path | None = None, line: int | None = None):
+        self.path = None if path is None else Path(path)
+        self.line = line
+        self.reason = message
+        where = ""
+        if self.path is not None:
+            where = f"{self.path}:{line}: " if line is not None else f"{self.path}: "
+        super().__init__(where + message)
+
+
+class MatcherOutputError(HardMatchError):
+    """A matcher returned something that breaks the output contract (shape, dtype, NaN, ...)."""
+
+
+class RunError(HardMatchError):
+    """A run folder is inconsistent (other config, other dataset, corrupt cache)."""

@@ -1,0 +1,182 @@
+"""The method registry: data, not an if-chain.
+
+Built-in methods are the :data:`baselines.catalog.METHODS` table; other packages add methods
+through the ``hardmatch.methods`` entry-point group, each entry point naming a
+:class:`MethodSpec` (or a callable returning one or a list of them).
+"""
+from __future__ import annotations
+
+import difflib
+import importlib
+import json
+import logging
+from dataclasses import asdict, dataclass, field
+from typing import Any, Mapping
+
+from .errors import ConfigError, MissingExtraError, UnknownMethodError
+from .pixels import Convention
+
+log = logging.getLogger(__name__)
+ENTRY_POINT_GROUP = "hardmatch.methods"
+
+
+@dataclass(frozen=True)
+class WeightFile:
+    """A weight file a method needs.
+
+    Attributes:
+        filename: file name in the torch hub checkpoint folder (``$TORCH_HOME/hub/checkpoints``).
+        url: the authors' download URL.
+        sha256: pinned hex digest, or None where the authors publish none.
+        note: where the file comes from when it is not downloaded (e.g. shipped in a wheel).
+    """
+
+    filename: str
+    url: str = ""
+    sha256: str | None = None
+    note: str = ""
+    #: Where the file is found instead of the hub cache ("package:<module>:<relative path>").
+    packaged: str | None = None
+
+
+@dataclass(frozen=True)
+class MethodSpec:
+    """One registered method.
+
+    Attributes:
+        name: the CLI name (``--method NAME``).
+        family: e.g. ``classical``, ``lightglue``, ``loma``, ``dense``.
+        factory: ``"module:attr"``, a :class:`hardmatch.matcher.Matcher` subclass or callable
+            taking ``(device=..., **config)``.
+        config: the preset (paper or authors' settings), overridable with ``--set key=value``.
+        extra: the pip extra that installs its dependencies, or None.
+        convention: upstream pixel convention of the adapter's raw output.
+        weights: files it needs.
+        description: one line.
+        paper_mAA10: the paper's reported HardMatch mAA@10px (percent), or None.
+        requires: import names that must be importable (checked before building).
+    """
+
+    name: str
+    family: str
+    factory: str
+    config: Mapping[str, Any] = field(default_factory=dict)
+    extra: str | None = None
+    convention: Convention = "corner"
+    weights: tuple[WeightFile, ...] = ()
+    description: str = ""
+    paper_mAA10: float | None = None
+    requires: tuple[str, ...] = ()
+    supports_locate: bool = False
+
+    def with_config(self, overrides: Mapping[str, Any]) -> dict[str, Any]:
+        unknown = set(overrides) - set(self.config)
+        if unknown:
+            raise ConfigError(
+                f"method {self.name!r} has no option(s) {', '.join(sorted(unknown))}; "
+                f"its options are: {', '.join(sorted(self.config)) or '(none)'}"
+            )
+        return {**self.config, **overrides}
+
+
+def _builtin() -> dict[str, MethodSpec]:
+    from baselines.catalog import METHODS
+
+    return {m.name: m for m in METHODS}
+
+
+def _from_entry_points() -> dict[str, MethodSpec]:
+    from importlib.metadata import entry_points
+
+    out: dict[str, MethodSpec] = {}
+    for ep in entry_points(group=ENTRY_POINT_GROUP):
+        try:
+            obj = ep.load()
+            specs = obj() if callable(obj) and not isinstance(obj, MethodSpec) else obj
+            specs = [specs] if isinstance(specs, MethodSpec) else list(specs)
+        except Exception as e:  # a broken plug-in must not break the toolkit; say so loudly
+            log.warning("entry point %s=%s failed to load: %s", ep.name, ep.value, e)
+            continue
+        for s in specs:
+            if not isinstance(s, MethodSpec):
+                log.warning("entry point %s gave %r, not a MethodSpec; ignored", ep.name, s)
+                continue
+            out[s.name] = s
+    return out
+
+
+def all_methods() -> dict[str, MethodSpec]:
+    """Name -> spec: the built-in table, then entry points (which cannot shadow built-ins)."""
+    methods = _builtin()
+    for name, spec in _from_entry_points().items():
+        if name in methods:
+            log.warning("entry point method %r shadows a built-in method; ignored", name)
+            continue
+        methods[name] = spec
+    return methods
+
+
+def get_spec(name: str) -> MethodSpec:
+    methods = all_methods()
+    if name in methods:
+        return methods[name]
+    close = difflib.get_close_matches(name, list(methods), n=3, cutoff=0.5)
+    hint = f" Did you mean: {', '.join(close)}?" if close else ""
+    raise UnknownMethodError(
+        f"unknown method {name!r}.{hint} `hardmatch methods` lists all {len(methods)} methods."
+    )
+
+
+def _load_factory(spec: MethodSpec):
+    for mod in spec.requires:
+        try:
+            importlib.import_module(mod)
+        except ImportError as e:
+            raise MissingExtraError(_missing_msg(spec, e)) from None
+    module, _, attr = spec.factory.partition(":")
+    try:
+        return getattr(importlib.import_module(module), attr)
+    except ImportError as e:
+        raise MissingExtraError(_missing_msg(spec, e)) from None
+
+
+def _missing_msg(spec: MethodSpec, e: ImportError) -> str:
+    extra = spec.extra or "all"
+    return (
+        f"method {spec.name!r} needs a package that is not installed ({e.name or e}). "
+        f"Install it with: pip install 'hardmatch[{extra}]'"
+    )
+
+
+def build_matcher(name: str, *, device: str = "auto", overrides: Mapping[str, Any] | None = None):
+    """Instantiate the matcher of method ``name`` with its preset (plus ``overrides``)."""
+    spec = get_spec(name)
+    cfg = spec.with_config(overrides or {})
+    factory = _load_factory(spec)
+    return factory(device=device, **cfg)
+
+
+def config_key(spec: MethodSpec, cfg: Mapping[str, Any]) -> str:
+    """A canonical JSON string of a method's resolved config (for run keys)."""
+    return json.dumps({"method": spec.name, "config": dict(cfg)}, sort_keys=True, default=str)
+
+
+def spec_dict(spec: MethodSpec) -> dict:
+    d = asdict(spec)
+    d["config"] = dict(spec.config)
+    return d
+
+
+def parse_overrides(items: list[str] | None) -> dict[str, Any]:
+    """``["k=v", ...]`` -> dict; values parsed as JSON where they parse (``1024``, ``true``),
+    else kept as strings."""
+    out: dict[str, Any] = {}
+    for it in items or []:
+        k, sep, v = it.partition("=")
+        if not sep or not k:
+            raise ConfigError(f"--set expects key=value, got {it!r}")
+        try:
+            out[k] = json.loads(v)
+        except json.JSONDecodeError:
+            out[k] = v
+    return out
