@@ -26,6 +26,8 @@ $PIP install -q --upgrade pip
 # torch/torchvision first, pinned to the releases ALIKED/DISK/LoMa are tested with.
 $PIP install -q "torch==2.14.1" "torchvision==0.29.1"
 $PIP install -q -e ".[all,dev]"
+# lomatch pins an uninstallable back-port (see pyproject.toml): its real needs come with [loma].
+$PIP install -q --no-deps "lomatch==1.0.0"
 
 if [ "$GUI" = 1 ]; then
   if [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null; then
