@@ -1,0 +1,70 @@
+"""PCK and mAA exactly as the official ``hardmatch`` 1.0.0 metric gives them, plus
+per-group/per-category aggregation. Pure numpy.
+
+Precision, as verified against ``shared/golden``: a pair's PCK values are float32 (the mean of a
+float32 0/1 array); the dataset curve and mAA are float64 means of those values.
+"""
+from __future__ import annotations
+
+from typing import Iterable, Mapping, Sequence
+
+import numpy as np
+
+#: Thresholds of the PCK curve, pixels: 0, 1, ..., 19.
+THRESHOLDS_PX = np.arange(20)
+MAA_KEYS = {"mAA@10px": 10, "mAA@5px": 5}
+PCK_REPORT_PX = (1, 3, 5, 10)
+
+
+def pck_curve(errors: np.ndarray, thresholds: Sequence[int] = THRESHOLDS_PX) -> np.ndarray:
+    """(T,) float32: the fraction of errors ``<= t`` for each threshold (note ``<=``).
+    As the official code: each value is the float32 mean of a float32 0/1 array."""
+    e = np.asarray(errors).reshape(-1, 1)
+    return np.array([(e <= t).astype(np.float32).mean() for t in thresholds], dtype=np.float32)
+
+
+def mean_curve(curves: Sequence[np.ndarray]) -> np.ndarray:
+    """(T,) float64 mean over pairs of (T,) per-pair curves, each pair weighted equally, in the
+    official layout (stacked along axis 1), so values match the official ones bit for bit."""
+    if len(curves) == 0:
+        return np.full(len(THRESHOLDS_PX), np.nan)
+    return np.stack([np.asarray(c, dtype=np.float64) for c in curves], axis=1).mean(axis=1)
+
+
+def maa(curve: np.ndarray, max_px: int) -> float:
+    """mAA@``max_px``px: the float64 mean of PCK(0..max_px) (``max_px + 1`` values)."""
+    return float(np.asarray(curve, dtype=np.float64)[: max_px + 1].mean())
+
+
+def summarize_curve(curve: np.ndarray) -> dict[str, float]:
+    """mAA@10px, mAA@5px and pck@{1,3,5,10}px of a (T,) curve."""
+    out = {k: maa(curve, px) for k, px in MAA_KEYS.items()}
+    for t in PCK_REPORT_PX:
+        out[f"pck@{t}px"] = float(np.asarray(curve)[t])
+    return out
+
+
+def aggregate(curves: Mapping[str, np.ndarray], members: Mapping[str, Iterable[str]]) -> dict[str, dict]:
+    """Per-subset summaries: for each name in ``members`` (e.g. a group or category -> pair keys),
+    the mean curve of those pairs that have a curve, their count and mAA values. Pair order
+    follows ``curves`` (dataset order)."""
+    out: dict[str, dict] = {}
+    for name, keys in members.items():
+        ks = set(keys)
+        sel = [c for k, c in curves.items() if k in ks]
+        if not sel:
+            continue
+        mc = mean_curve(sel)
+        out[name] = {"pairs": len(sel), **summarize_curve(mc), "pck_curve": [float(v) for v in mc]}
+    return out
+
+
+#: Point-error thresholds of the correspondence protocol (paper appendix).
+CORR_THRESHOLDS_PX = (5, 10, 15, 20)
+
+
+def point_error_pck(errors: np.ndarray, valid: np.ndarray) -> dict[str, float]:
+    """Correspondence protocol of one pair: fraction of GT points whose predicted location lies
+    within t px of the GT (``<=``), an invalid prediction counting as wrong."""
+    e = np.where(np.asarray(valid, bool), np.asarray(errors, np.float64), np.inf)
+    return {f"pck@{t}px": float((e <= t).mean()) if e.size else 0.0 for t in CORR_THRESHOLDS_PX}

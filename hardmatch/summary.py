@@ -1,0 +1,56 @@
+"""Readable plain-text tables of a results dict (what `hardmatch eval` prints on stdout)."""
+from __future__ import annotations
+
+import csv
+from pathlib import Path
+
+
+def _fmt(v, pct: bool = True) -> str:
+    if v is None or v == "":
+        return "-"
+    return f"{100 * float(v):5.1f}" if pct else str(v)
+
+
+def _table(header: list[str], rows: list[list[str]]) -> str:
+    widths = [max(len(h), *(len(r[i]) for r in rows)) if rows else len(h) for i, h in enumerate(header)]
+    line = "  ".join(h.ljust(w) if i == 0 else h.rjust(w) for i, (h, w) in enumerate(zip(header, widths)))
+    out = [line, "-" * len(line)]
+    for r in rows:
+        out.append("  ".join(c.ljust(w) if i == 0 else c.rjust(w) for i, (c, w) in enumerate(zip(r, widths))))
+    return "\n".join(out)
+
+
+def format_results(res: dict, per_pair_csv: Path | None = None, *, per_pair: bool = False) -> str:
+    m, c = res["metrics"], res["counts"]
+    fundamental = res["protocol"]["name"] == "fundamental"
+    keys = ["mAA@10px", "mAA@5px", "pck@1px", "pck@3px", "pck@5px", "pck@10px"] if fundamental else \
+        ["pck@5px", "pck@10px", "pck@15px", "pck@20px"]
+    parts = [
+        f"HardMatch {res['protocol']['name']} evaluation: method {res['method']['name']} on "
+        f"{res['dataset']['name']} ({res['dataset']['version']}), split {res['split']}"
+        + ("" if res["protocol"].get("official") or not fundamental else "  [non-official estimator]"),
+        f"pairs: {c['pairs_scored']} scored of {c['pairs_split']} (skipped: {c['skipped_dynamic']} dynamic, "
+        f"{c['skipped_few_points']} under 8 points; failed {c['failed']}, broken {c['broken']})",
+    ]
+    if per_pair and per_pair_csv is not None and per_pair_csv.exists():
+        with open(per_pair_csv, newline="", encoding="utf-8") as f:
+            rows = list(csv.DictReader(f))
+        pk = ["mAA@10px", "mAA@5px"] if fundamental else keys
+        extra = ["n_matches", "n_inliers"] if fundamental else ["n_valid"]
+        parts += ["", "per pair (%):", _table(
+            ["pair", "status", *extra, *pk],
+            [[r["pair"], r["status"], *(r.get(e, "") or "-" for e in extra), *(_fmt(r.get(k)) for k in pk)] for r in rows])]
+    if res.get("groups"):
+        parts += ["", "per group (%):", _table(
+            ["group", "pairs", *keys[:2]],
+            [[g, str(v["pairs"]), *(_fmt(v.get(k)) for k in keys[:2])] for g, v in res["groups"].items()])]
+    parts += ["", "overall (%):", _table(keys, [[_fmt(m.get(k)) for k in keys]]) if m else "  no pair was scored"]
+    if res.get("seeds"):
+        s = res["seeds"]
+        parts.append(f"seeds: {s['k']} MAGSAC seeds, mAA@10px {100 * s['mAA@10px_mean']:.1f} +- {100 * s['mAA@10px_std']:.1f}")
+    t = res["timing"]
+    if t.get("pairs_per_s"):
+        parts.append(f"matcher: {t['pairs_per_s']:.2f} pairs/s (median {t['match_s_median']:.3f} s/pair); wall {t['wall_s']:.1f} s")
+    if res["failures"]:
+        parts += ["", "failures:"] + [f"  {f['pair']} [{f['stage']}]: {f['error']}" for f in res["failures"]]
+    return "\n".join(parts)
