@@ -353,16 +353,17 @@ def _run_fundamental(cfg: RunCfg, run: Run, todo: list[PairRecord], matcher_fact
     if workers > 1:
         pool = ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn"))
     bar = _bar(cfg, len(todo))
-    running: list[np.ndarray] = []
+    running = {"sum": np.zeros(len(THRESHOLDS_PX)), "n": 0}  # for the progress bar only
     futures: dict[Future, PairRecord] = {}
     matcher = None
 
     def done(rec: PairRecord, res: dict) -> None:
         rec.score = res
-        running.append(np.asarray(res["pck"]))
+        running["sum"] += np.asarray(res["pck"], dtype=np.float64)
+        running["n"] += 1
         if bar is not None:
             bar.update(1)
-            bar.set_postfix({"mAA@10px": f"{maa(mean_curve(running), 10):.4f}"})
+            bar.set_postfix({"mAA@10px": f"{maa(running['sum'] / running['n'], 10):.4f}"})
 
     try:
         for rec in todo:
