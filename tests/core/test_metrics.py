@@ -90,3 +90,17 @@ def test_magsac_is_deterministic_for_identical_input_and_seeds_differ():
     s0 = estimate_fundamental(xA, xB, EstimatorCfg(seed=0))
     s0b = estimate_fundamental(xA, xB, EstimatorCfg(seed=0))
     np.testing.assert_array_equal(s0.F, s0b.F)
+
+
+def test_poselib_estimator_is_named_and_scores(golden_dir, adelaide_root):
+    pytest.importorskip("poselib")
+    from hardmatch.dataset import load_gt, open_dataset
+    from hardmatch.geometry import EstimatorCfg
+
+    pair = open_dataset(adelaide_root).split("all")[0]
+    z = np.load(golden_dir / "adelaidermf__barrsmith.npz")
+    r = estimate_fundamental(z["kpts_A"], z["kpts_B"], EstimatorCfg(name="poselib", threshold_px=0.75, max_iters=10000))
+    assert not r.fallback and not EstimatorCfg(name="poselib").official
+    gt = load_gt(pair).corr
+    e = symmetric_epipolar_distance(gt[:, :2], gt[:, 2:], r.F)
+    assert maa(pck_curve(e), 10) > 0.5
