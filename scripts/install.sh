@@ -30,12 +30,13 @@ $PIP install -q -e ".[all,dev]"
 $PIP install -q --no-deps "lomatch==1.0.0"
 
 if [ "$GUI" = 1 ]; then
+  # Debian tools of the GUI and browser tests: Xvfb, xdotool, openbox, ImageMagick, Chromium.
   if [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null; then
     need=""
-    for b in Xvfb xdotool openbox import; do command -v $b >/dev/null || need=1; done
+    for b in Xvfb xdotool openbox import chromium; do command -v $b >/dev/null || need=1; done
     if [ -n "$need" ]; then
       apt-get update -qq
-      DEBIAN_FRONTEND=noninteractive apt-get install -y -qq xvfb xdotool imagemagick >/dev/null
+      DEBIAN_FRONTEND=noninteractive apt-get install -y -qq xvfb xdotool imagemagick chromium >/dev/null
       DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends openbox >/dev/null
     fi
   fi
