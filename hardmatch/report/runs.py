@@ -1,0 +1,345 @@
+"""Read and validate run folders (``results.json`` + ``per_pair.csv``, schema ``hardmatch.results/1``).
+
+See ``docs/results-schema.md``. Every problem raises :class:`~hardmatch.errors.RunError` naming
+the file and what is wrong; nothing here guesses a missing value.
+"""
+from __future__ import annotations
+
+import csv
+import json
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Sequence
+
+import numpy as np
+
+from ..dataset import GROUPS
+from ..errors import RunError
+
+SCHEMA = "hardmatch.results/1"
+STATUSES = ("ok", "failed", "skipped_dynamic", "skipped_few_points", "broken")
+PROTOCOLS = ("fundamental", "correspondence")
+
+#: Leaderboard metrics per protocol: (main metric, table columns, group metric).
+METRICS: dict[str, tuple[str, tuple[str, ...], str]] = {
+    "fundamental": ("mAA@10px", ("mAA@10px", "mAA@5px", "pck@1px", "pck@3px", "pck@5px", "pck@10px"),
+                    "mAA@10px"),
+    "correspondence": ("pck@10px", ("pck@5px", "pck@10px", "pck@15px", "pck@20px"), "pck@10px"),
+}
+#: A per-pair mean may differ from the summary by this much (the summary may be rounded).
+CONSISTENCY_TOL = 5e-4
+
+
+@dataclass(frozen=True)
+class PairRow:
+    """One row of ``per_pair.csv``. ``scores`` maps metric key -> value (absent when empty)."""
+
+    pair: str
+    category: str
+    labels: tuple[str, ...]
+    status: str
+    n_matches: int | None
+    n_inliers: int | None
+    n_gt: int | None
+    match_time_s: float | None
+    scores: dict[str, float]
+    error: str
+
+
+@dataclass(frozen=True)
+class Run:
+    """A validated run: its folder, the parsed ``results.json`` and the ``per_pair.csv`` rows."""
+
+    dir: Path
+    results: dict
+    pairs: tuple[PairRow, ...]
+
+    @property
+    def results_path(self) -> Path:
+        return self.dir / "results.json"
+
+    @property
+    def run_id(self) -> str:
+        return self.dir.name
+
+    @property
+    def method(self) -> str:
+        return str(self.results["method"]["name"])
+
+    @property
+    def display_name(self) -> str:
+        m = self.results["method"]
+        return str(m.get("display_name") or m["name"])
+
+    @property
+    def protocol_name(self) -> str:
+        return str(self.results["protocol"]["name"])
+
+    @property
+    def metric_spec(self) -> tuple[str, tuple[str, ...], str]:
+        return METRICS[self.protocol_name]
+
+    @property
+    def metrics(self) -> dict:
+        return self.results["metrics"]
+
+    @property
+    def hardware(self) -> str:
+        hw = self.results.get("hardware") or {}
+        if hw.get("gpu"):
+            return str(hw["gpu"])
+        cpu = hw.get("cpu") or "CPU"
+        cores = hw.get("cores")
+        return f"{cpu} ({cores} cores)" if cores else str(cpu)
+
+    @property
+    def pairs_per_s(self) -> float | None:
+        v = (self.results.get("timing") or {}).get("pairs_per_s")
+        return None if v is None else float(v)
+
+    def scored(self, key: str) -> tuple[list[str], np.ndarray]:
+        """Pair keys and per-pair values of metric ``key`` over the pairs that carry it (dataset order)."""
+        keys = [p.pair for p in self.pairs if key in p.scores]
+        vals = np.array([p.scores[key] for p in self.pairs if key in p.scores], dtype=np.float64)
+        return keys, vals
+
+    def scored_in_group(self, key: str, group: str) -> tuple[list[str], np.ndarray]:
+        keys = [p.pair for p in self.pairs if key in p.scores and group in p.labels]
+        vals = np.array([p.scores[key] for p in self.pairs if key in p.scores and group in p.labels],
+                        dtype=np.float64)
+        return keys, vals
+
+    def compat_key(self) -> tuple[str, str, str]:
+        """What two runs must share to sit in one table: dataset, split, protocol."""
+        d = self.results["dataset"]
+        return (f"{d['name']}@{d['version']}#{d['fingerprint']}", str(self.results["split"]),
+                json.dumps(self.results["protocol"], sort_keys=True))
+
+    def describe_setting(self) -> str:
+        """One line naming the dataset, split and protocol (for headings and messages)."""
+        d = self.results["dataset"]
+        p = self.results["protocol"]
+        est = (p.get("estimator") or {}).get("name", "?")
+        official = "official" if p.get("official") else "non-official"
+        return (f"{d['name']} {d['version']} (fingerprint {str(d['fingerprint'])[:8]}), split {self.results['split']}, "
+                f"{p['name']} protocol ({official}, {est})")
+
+
+# --------------------------------------------------------------------------------------------
+# validation helpers
+
+
+def _need(obj: Any, key: str, types: type | tuple[type, ...], where: str, path: Path) -> Any:
+    if not isinstance(obj, dict) or key not in obj:
+        raise RunError(f"{path}: missing key {where}{key!r}")
+    val = obj[key]
+    allowed = types if isinstance(types, tuple) else (types,)
+    if not isinstance(val, allowed) or (isinstance(val, bool) and bool not in allowed):
+        tn = " or ".join(t.__name__ for t in allowed)
+        raise RunError(f"{path}: {where}{key!r} should be {tn}, got {type(val).__name__} {val!r:.60}")
+    return val
+
+
+def _finite(val: Any, what: str, path: Path) -> float:
+    if isinstance(val, bool) or not isinstance(val, (int, float)) or not math.isfinite(val):
+        raise RunError(f"{path}: {what} should be a finite number, got {val!r:.60}")
+    return float(val)
+
+
+def validate_results(res: Any, path: Path) -> dict:
+    """Check the structure of a parsed ``results.json``; returns it unchanged."""
+    if not isinstance(res, dict):
+        raise RunError(f"{path}: expected a JSON object, got {type(res).__name__}")
+    schema = res.get("schema")
+    if schema != SCHEMA:
+        raise RunError(f"{path}: schema is {schema!r}, expected {SCHEMA!r} (is this a results.json of hardmatch eval?)")
+    method = _need(res, "method", dict, "", path)
+    _need(method, "name", str, "method.", path)
+    ds = _need(res, "dataset", dict, "", path)
+    for k in ("name", "version", "fingerprint"):
+        _need(ds, k, str, "dataset.", path)
+    _need(res, "split", str, "", path)
+    proto = _need(res, "protocol", dict, "", path)
+    pname = _need(proto, "name", str, "protocol.", path)
+    if pname not in PROTOCOLS:
+        raise RunError(f"{path}: protocol.name is {pname!r}, expected one of {', '.join(PROTOCOLS)}")
+    metrics = _need(res, "metrics", dict, "", path)
+    _, columns, _ = METRICS[pname]
+    for k in columns:
+        _finite(metrics.get(k), f"metrics[{k!r}]", path)
+    if pname == "fundamental":
+        curve = _need(metrics, "pck_curve", list, "metrics.", path)
+        thresholds = _need(proto, "thresholds_px", list, "protocol.", path)
+        if len(curve) != len(thresholds):
+            raise RunError(f"{path}: metrics.pck_curve has {len(curve)} values but protocol.thresholds_px "
+                           f"has {len(thresholds)}")
+        for i, v in enumerate(curve):
+            _finite(v, f"metrics.pck_curve[{i}]", path)
+    groups = _need(res, "groups", dict, "", path)
+    for g, gv in groups.items():
+        _need(gv, "pairs", int, f"groups[{g!r}].", path)
+    _need(res, "categories", dict, "", path)
+    counts = _need(res, "counts", dict, "", path)
+    for k in ("pairs_split", "pairs_scored", "failed"):
+        _need(counts, k, int, "counts.", path)
+    _need(res, "failures", list, "", path)
+    timing = res.get("timing")
+    if timing is not None and not isinstance(timing, dict):
+        raise RunError(f"{path}: 'timing' should be an object")
+    if timing and timing.get("pairs_per_s") is not None:
+        _finite(timing["pairs_per_s"], "timing.pairs_per_s", path)
+    return res
+
+
+def _opt_int(cell: str, col: str, path: Path, line: int) -> int | None:
+    if cell == "":
+        return None
+    try:
+        return int(float(cell))
+    except ValueError:
+        raise RunError(f"{path}:{line}: column {col!r} should be an integer, got {cell!r}") from None
+
+
+def _opt_float(cell: str, col: str, path: Path, line: int) -> float | None:
+    if cell == "":
+        return None
+    try:
+        v = float(cell)
+    except ValueError:
+        raise RunError(f"{path}:{line}: column {col!r} should be a number, got {cell!r}") from None
+    if not math.isfinite(v):
+        raise RunError(f"{path}:{line}: column {col!r} is not finite ({cell!r})")
+    return v
+
+
+def read_per_pair(path: Path) -> tuple[PairRow, ...]:
+    """Parse ``per_pair.csv``; metric columns are those whose name contains ``@``."""
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise RunError(f"{path}: per_pair.csv is missing (the run folder is incomplete)") from None
+    reader = csv.DictReader(text.splitlines())
+    cols = reader.fieldnames or []
+    for need in ("pair", "category", "labels", "status"):
+        if need not in cols:
+            raise RunError(f"{path}: missing column {need!r} (columns: {', '.join(cols) or 'none'})")
+    metric_cols = [c for c in cols if "@" in c]
+    rows = []
+    seen = set()
+    for i, r in enumerate(reader, start=2):
+        if None in r:
+            raise RunError(f"{path}:{i}: more cells than the header has columns")
+        pair = r["pair"]
+        if not pair:
+            raise RunError(f"{path}:{i}: empty pair key")
+        if pair in seen:
+            raise RunError(f"{path}:{i}: pair {pair!r} appears twice")
+        seen.add(pair)
+        status = r["status"]
+        if status not in STATUSES:
+            raise RunError(f"{path}:{i}: status {status!r} is not one of {', '.join(STATUSES)}")
+        scores = {}
+        for c in metric_cols:
+            v = _opt_float(r[c] or "", c, path, i)
+            if v is not None:
+                scores[c] = v
+        labels = tuple(x for x in (r["labels"] or "").split(";") if x)
+        rows.append(PairRow(
+            pair=pair, category=r["category"], labels=labels, status=status,
+            n_matches=_opt_int(r.get("n_matches") or "", "n_matches", path, i),
+            n_inliers=_opt_int(r.get("n_inliers") or "", "n_inliers", path, i),
+            n_gt=_opt_int(r.get("n_gt") or "", "n_gt", path, i),
+            match_time_s=_opt_float(r.get("match_time_s") or "", "match_time_s", path, i),
+            scores=scores, error=r.get("error") or "",
+        ))
+    return tuple(rows)
+
+
+def _check_consistency(run: Run) -> None:
+    """The per-pair rows must reproduce the summary (mean over scored pairs), else one of the two
+    files was edited or belongs to another run."""
+    csv_path = run.dir / "per_pair.csv"
+    n_split = run.results["counts"]["pairs_split"]
+    if len(run.pairs) != n_split:
+        raise RunError(f"{csv_path}: {len(run.pairs)} rows, but {run.results_path} counts "
+                       f"{n_split} pairs in the split")
+    _, columns, _ = run.metric_spec
+    for key in columns:
+        _, vals = run.scored(key)
+        if vals.size == 0:
+            continue
+        mean = float(vals.mean())
+        summary = float(run.metrics[key])
+        if abs(mean - summary) > CONSISTENCY_TOL:
+            raise RunError(f"{csv_path}: the mean of column {key!r} over {vals.size} pairs is {mean:.6f}, "
+                           f"but {run.results_path} says {summary:.6f}; the two files disagree")
+
+
+def load_run(path: str | Path) -> Run:
+    """Load a run from its folder (or its ``results.json``), validate both files, check that they agree."""
+    p = Path(path)
+    if p.is_file() and p.name == "results.json":
+        p = p.parent
+    if not p.exists():
+        raise RunError(f"{p}: no such run folder or results.json")
+    res_path = p / "results.json"
+    if not res_path.is_file():
+        raise RunError(f"{p}: not a run folder (no results.json); give the folder hardmatch eval wrote, "
+                       "runs/<method>/<run_id>/")
+    try:
+        res = json.loads(res_path.read_text(encoding="utf-8"))
+    except json.JSONDecodeError as e:
+        raise RunError(f"{res_path}: not valid JSON ({e.msg} at line {e.lineno}, column {e.colno})") from None
+    validate_results(res, res_path)
+    run = Run(dir=p.resolve(), results=res, pairs=read_per_pair(p / "per_pair.csv"))
+    _check_consistency(run)
+    return run
+
+
+def expand_run_args(paths: Sequence[str | Path]) -> list[Path]:
+    """Each argument is a run folder, a ``results.json``, or a folder that holds run folders
+    below it (e.g. ``runs/``): those are found by their ``results.json`` and sorted."""
+    out: list[Path] = []
+    for a in paths:
+        p = Path(a)
+        if p.is_dir() and not (p / "results.json").exists():
+            found = sorted(r.parent for r in p.rglob("results.json"))
+            if not found:
+                raise RunError(f"{p}: no results.json in this folder or below it")
+            out.extend(found)
+        else:
+            out.append(p)
+    return out
+
+
+def group_compatible(runs: Sequence[Run]) -> list[list[Run]]:
+    """Split runs into sets that share dataset, split and protocol (first-seen order)."""
+    groups: dict[tuple, list[Run]] = {}
+    for r in runs:
+        groups.setdefault(r.compat_key(), []).append(r)
+    return list(groups.values())
+
+
+def explain_incompatible(a: Run, b: Run) -> str:
+    """A sentence saying how two runs differ in dataset, split or protocol."""
+    ra, rb = a.results, b.results
+    diffs = []
+    for k in ("name", "version", "fingerprint"):
+        va, vb = ra["dataset"].get(k), rb["dataset"].get(k)
+        if va != vb:
+            diffs.append(f"dataset {k} {va!r} vs {vb!r}")
+    if ra["split"] != rb["split"]:
+        diffs.append(f"split {ra['split']!r} vs {rb['split']!r}")
+    pa, pb = ra["protocol"], rb["protocol"]
+    for k in sorted(set(pa) | set(pb)):
+        if pa.get(k) != pb.get(k):
+            diffs.append(f"protocol {k} {json.dumps(pa.get(k), sort_keys=True)} vs {json.dumps(pb.get(k), sort_keys=True)}")
+    return "; ".join(diffs)
+
+
+def known_groups(runs: Sequence[Run]) -> list[str]:
+    """The official groups in their official order, then any other labels found in the runs
+    (``dynamic`` excluded: those pairs are skipped by the protocol)."""
+    extra = sorted({g for r in runs for g in r.results["groups"] if g not in GROUPS and g != "dynamic"})
+    return list(GROUPS) + extra

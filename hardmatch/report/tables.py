@@ -1,0 +1,275 @@
+"""The leaderboard as data (:class:`Board`) and its Markdown and CSV renderings.
+
+:func:`build_board` ranks compatible runs by the main metric (mAA@10px under the fundamental
+protocol), attaches bootstrap intervals over pairs to every metric, a paired test between each
+method and the next one down, and the reported reference rows. Rendering is pure string work.
+"""
+from __future__ import annotations
+
+import csv
+import io
+import math
+from dataclasses import dataclass
+from typing import Sequence
+
+from ..errors import RunError
+from . import stats
+from .reference import Reported, reported_rows
+from .runs import Run, known_groups
+
+
+@dataclass(frozen=True)
+class Row:
+    """One measured leaderboard row.
+
+    ``metrics`` maps each table column (``mAA@10px``, ``pck@1px``, ...) to its bootstrap
+    interval over pairs, ``groups`` each group to the interval of the group metric (None when
+    the run has no scored pair in that group). ``vs_next`` is the paired test of this row
+    against the row below it on the main metric (None for the last row).
+    """
+
+    rank: int
+    label: str
+    run: Run
+    metrics: dict[str, stats.Interval]
+    groups: dict[str, stats.Interval | None]
+    pairs_scored: int
+    pairs_split: int
+    failures: int
+    pairs_per_s: float | None
+    hardware: str
+    vs_next: stats.PairedTest | None
+
+
+@dataclass(frozen=True)
+class Board:
+    """A leaderboard of runs sharing one dataset, split and protocol."""
+
+    setting: str
+    protocol: str
+    main: str
+    columns: tuple[str, ...]
+    group_metric: str
+    group_names: tuple[str, ...]
+    rows: tuple[Row, ...]
+    reported: tuple[Reported, ...]
+    level: float
+    alpha: float
+
+
+def unique_labels(runs: Sequence[Run]) -> list[str]:
+    """Display names, made unique by appending the run id where two runs share one."""
+    names = [r.display_name for r in runs]
+    out = []
+    for r, n in zip(runs, names):
+        out.append(n if names.count(n) == 1 else f"{n} [{r.run_id}]")
+    if len(set(out)) != len(out):
+        dup = sorted({x for x in out if out.count(x) > 1})
+        raise RunError(f"the same run is given twice: {', '.join(dup)}")
+    return out
+
+
+def _common_scores(a: Run, b: Run, key: str):
+    ka, va = a.scored(key)
+    kb, vb = b.scored(key)
+    idx_b = {k: i for i, k in enumerate(kb)}
+    common = [(i, idx_b[k]) for i, k in enumerate(ka) if k in idx_b]
+    ia = [i for i, _ in common]
+    ib = [j for _, j in common]
+    return va[ia], vb[ib]
+
+
+def build_board(runs: Sequence[Run], *, level: float = 0.95, alpha: float = 0.05,
+                n_resamples: int = stats.N_RESAMPLES, seed: int = stats.SEED,
+                reference: bool = True) -> Board:
+    """Rank compatible runs (same dataset, split, protocol: the caller groups them) and attach
+    the statistics. Ties on the main metric keep the order of the arguments."""
+    if not runs:
+        raise RunError("no runs to rank")
+    keys = {r.compat_key() for r in runs}
+    if len(keys) != 1:
+        raise RunError("build_board needs runs of one dataset, split and protocol")
+    protocol = runs[0].protocol_name
+    main, columns, group_metric = runs[0].metric_spec
+    labels = dict(zip((id(r) for r in runs), unique_labels(runs)))
+    ordered = sorted(runs, key=lambda r: -float(r.metrics[main]))
+    group_names = tuple(g for g in known_groups(runs))
+    kw = dict(level=level, n_resamples=n_resamples, seed=seed)
+    rows = []
+    for i, r in enumerate(ordered):
+        metrics = {k: stats.bootstrap_ci(r.scored(k)[1], **kw) for k in columns}
+        groups = {}
+        for g in group_names:
+            _, vals = r.scored_in_group(group_metric, g)
+            groups[g] = stats.bootstrap_ci(vals, **kw) if vals.size else None
+        vs_next = None
+        if i + 1 < len(ordered):
+            a, b = _common_scores(r, ordered[i + 1], main)
+            vs_next = stats.paired_test(a, b, **kw)
+        counts = r.results["counts"]
+        rows.append(Row(rank=i + 1, label=labels[id(r)], run=r, metrics=metrics, groups=groups,
+                        pairs_scored=int(counts["pairs_scored"]), pairs_split=int(counts["pairs_split"]),
+                        failures=int(counts["failed"]) + int(counts.get("broken", 0)),
+                        pairs_per_s=r.pairs_per_s, hardware=r.hardware, vs_next=vs_next))
+    # Groups no run has pairs in are left out of the tables (their cells would all be empty).
+    present = tuple(g for g in group_names if any(row.groups[g] is not None for row in rows))
+    return Board(setting=runs[0].describe_setting(), protocol=protocol, main=main, columns=columns,
+                 group_metric=group_metric, group_names=present, rows=tuple(rows),
+                 reported=reported_rows(protocol) if reference else (), level=level, alpha=alpha)
+
+
+# --------------------------------------------------------------------------------------------
+# formatting
+
+
+def pct(x: float | None, digits: int = 1) -> str:
+    """A fraction as a percentage string ('48.1'); '–' for None/NaN."""
+    if x is None or (isinstance(x, float) and math.isnan(x)):
+        return "–"
+    return f"{100.0 * x:.{digits}f}"
+
+
+def fmt_interval(iv: stats.Interval | None) -> str:
+    if iv is None or math.isnan(iv.value):
+        return "–"
+    return f"{pct(iv.value)} [{pct(iv.lo)}, {pct(iv.hi)}]"
+
+
+def fmt_p(p: float) -> str:
+    return "p<0.001" if p < 0.001 else f"p={p:.3f}"
+
+
+def order_verdict(t: stats.PairedTest | None, alpha: float) -> str:
+    """'significant (p=0.002)' / 'not significant (p=0.41)' / '' for the last row."""
+    if t is None:
+        return ""
+    word = "significant" if t.significant(alpha) else "not significant"
+    return f"{word} ({fmt_p(t.p_value)}, Δ {100 * t.mean_diff:+.1f})"
+
+
+def fmt_speed(v: float | None) -> str:
+    if v is None:
+        return "–"
+    return f"{v:.3g}"
+
+
+def metric_title(key: str) -> str:
+    """'pck@10px' -> 'PCK@10px' (keys keep their threshold)."""
+    return key.replace("pck@", "PCK@")
+
+
+def _md_cell(s: str) -> str:
+    """Escape a string for a Markdown table cell (pipes, newlines, HTML-significant characters)."""
+    s = s.replace("\\", "\\\\").replace("|", "\\|").replace("\n", " ").replace("\r", " ")
+    return s.replace("&", "&amp;").replace("<", "&lt;").replace(">", "&gt;")
+
+
+def _md_table(header: list[str], rows: list[list[str]], align: list[str]) -> str:
+    sep = ["---:" if a == "r" else ":---" for a in align]
+    lines = ["| " + " | ".join(header) + " |", "| " + " | ".join(sep) + " |"]
+    lines += ["| " + " | ".join(r) + " |" for r in rows]
+    return "\n".join(lines)
+
+
+def board_markdown(board: Board) -> str:
+    """The Markdown section of one board: main table, per-group table, reported rows."""
+    lvl = f"{round(100 * board.level)}%"
+    out = [f"## {_md_cell(board.setting)}", ""]
+    out.append(f"Values in %, with {lvl} bootstrap intervals over pairs in brackets. "
+               f"“Order vs next”: paired sign-flip test on per-pair {board.main} against the row below "
+               f"(significant at α = {board.alpha}).")
+    out.append("")
+    header = ["#", "Method"] + [metric_title(k) for k in board.columns] + [
+        "Pairs", "Failures", "Pairs/s", "Hardware", "Order vs next"]
+    rows = []
+    for r in board.rows:
+        rows.append([str(r.rank), _md_cell(r.label)] + [fmt_interval(r.metrics[k]) for k in board.columns]
+                    + [f"{r.pairs_scored}/{r.pairs_split}", str(r.failures), fmt_speed(r.pairs_per_s),
+                       _md_cell(r.hardware), order_verdict(r.vs_next, board.alpha)])
+    out.append(_md_table(header, rows, ["r", "l"] + ["r"] * (len(board.columns) + 3) + ["l", "l"]))
+    out.append("")
+    if board.group_names:
+        out.append(f"### {metric_title(board.group_metric)} per group")
+        out.append("")
+        gh = ["#", "Method"] + list(board.group_names)
+        grows = [[str(r.rank), _md_cell(r.label)] + [fmt_interval(r.groups[g]) for g in board.group_names]
+                 for r in board.rows]
+        out.append(_md_table(gh, grows, ["r", "l"] + ["r"] * len(board.group_names)))
+        out.append("")
+    if board.reported:
+        keys = [k for k in board.columns if any(k in rep.metrics for rep in board.reported)]
+        out.append("### Reported, not measured")
+        out.append("")
+        out.append("Numbers quoted from their source for orientation. They were computed on other data "
+                   "(see the Data column) and are not comparable pair for pair with the rows above.")
+        out.append("")
+        rh = ["Method"] + [metric_title(k) for k in keys] + ["Source", "Data"]
+        rrows = [[_md_cell(rep.method)] + [pct(rep.metrics.get(k)) for k in keys]
+                 + ["reported: " + rep.source, rep.data] for rep in board.reported]
+        out.append(_md_table(rh, rrows, ["l"] + ["r"] * len(keys) + ["l", "l"]))
+        out.append("")
+    return "\n".join(out)
+
+
+def leaderboard_markdown(boards: Sequence[Board]) -> str:
+    parts = ["# HardMatch leaderboard", ""]
+    if len(boards) > 1:
+        parts += [f"The runs use {len(boards)} different settings (dataset, split or protocol); "
+                  "each has its own table and the tables are not comparable.", ""]
+    for b in boards:
+        parts.append(board_markdown(b))
+    return "\n".join(parts).rstrip() + "\n"
+
+
+def csv_header(boards: Sequence[Board]) -> list[str]:
+    cols: list[str] = []
+    for b in boards:
+        for k in b.columns:
+            for c in (k, f"{k}_lo", f"{k}_hi"):
+                if c not in cols:
+                    cols.append(c)
+    groups: list[str] = []
+    for b in boards:
+        for g in b.group_names:
+            for c in (f"{g}:{b.group_metric}", f"{g}:{b.group_metric}_lo", f"{g}:{b.group_metric}_hi"):
+                if c not in groups:
+                    groups.append(c)
+    return (["setting", "source", "rank", "method", "run_id"] + cols + groups
+            + ["pairs", "pairs_split", "failures", "pairs_per_s", "hardware", "vs_next_p", "vs_next_significant",
+               "data", "results"])
+
+
+def _num(x: float | None) -> str:
+    return "" if x is None or (isinstance(x, float) and math.isnan(x)) else repr(float(x))
+
+
+def leaderboard_csv(boards: Sequence[Board]) -> str:
+    """All boards in one CSV; metric values are fractions; reported rows have ``source=reported``."""
+    header = csv_header(boards)
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=header, lineterminator="\n")
+    w.writeheader()
+    for b in boards:
+        for r in b.rows:
+            rec = {"setting": b.setting, "source": "measured", "rank": r.rank, "method": r.label,
+                   "run_id": r.run.run_id, "pairs": r.pairs_scored, "pairs_split": r.pairs_split,
+                   "failures": r.failures, "pairs_per_s": _num(r.pairs_per_s), "hardware": r.hardware,
+                   "vs_next_p": "" if r.vs_next is None else repr(r.vs_next.p_value),
+                   "vs_next_significant": "" if r.vs_next is None else str(r.vs_next.significant(b.alpha)).lower(),
+                   "data": "", "results": str(r.run.results_path)}
+            for k, iv in r.metrics.items():
+                rec[k], rec[f"{k}_lo"], rec[f"{k}_hi"] = _num(iv.value), _num(iv.lo), _num(iv.hi)
+            for g in b.group_names:
+                iv = r.groups[g]
+                base = f"{g}:{b.group_metric}"
+                if iv is not None:
+                    rec[base], rec[f"{base}_lo"], rec[f"{base}_hi"] = _num(iv.value), _num(iv.lo), _num(iv.hi)
+            w.writerow(rec)
+        for rep in b.reported:
+            rec = {"setting": b.setting, "source": "reported", "method": rep.method,
+                   "data": f"{rep.data} ({rep.source})"}
+            for k, v in rep.metrics.items():
+                if k in header:
+                    rec[k] = _num(v)
+            w.writerow(rec)
+    return buf.getvalue()
