@@ -57,12 +57,29 @@ class Board:
     alpha: float
 
 
+def _config_diff(run: Run, others: Sequence[Run]) -> str:
+    """The config entries of ``run`` that differ from some other run of the same name ("k=v, ...")."""
+    cfg = run.results["method"].get("config") or {}
+    keys = sorted({k for o in others for k in set(cfg) | set(o.results["method"].get("config") or {})
+                   if cfg.get(k) != (o.results["method"].get("config") or {}).get(k)})
+    return ", ".join(f"{k}={cfg.get(k)}" for k in keys if k in cfg)
+
+
 def unique_labels(runs: Sequence[Run]) -> list[str]:
-    """Display names, made unique by appending the run id where two runs share one."""
+    """Display names; where runs share one, the config entries that tell them apart are
+    appended ("sift (max_features=1000)"), else the run id."""
     names = [r.display_name for r in runs]
     out = []
     for r, n in zip(runs, names):
-        out.append(n if names.count(n) == 1 else f"{n} [{r.run_id}]")
+        same = [o for o, m in zip(runs, names) if m == n and o is not r]
+        if not same:
+            out.append(n)
+            continue
+        diff = _config_diff(r, same)
+        out.append(f"{n} ({diff})" if diff else f"{n} [{r.run_id}]")
+    for i, lab in enumerate(out):
+        if out.count(lab) > 1:
+            out[i] = f"{lab} [{runs[i].run_id}]"
     if len(set(out)) != len(out):
         dup = sorted({x for x in out if out.count(x) > 1})
         raise RunError(f"the same run is given twice: {', '.join(dup)}")

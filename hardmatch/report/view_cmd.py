@@ -1,0 +1,208 @@
+"""``hardmatch view RUN -o DIR``: a static page per pair of a run, and an index sorted by difficulty.
+
+Each page shows ``A_lr``/``B_lr`` side by side with the method's matches coloured as inliers /
+outliers of the F recomputed from the cached matches (``matches/*.npz``) with the run's own
+estimator, the GT points coloured by their epipolar error, the epipolar lines of some GT points
+and the pair's scores. Images are copied next to the pages, so ``DIR`` works offline from disk.
+A pair that cannot be drawn (missing image or matches) gets a page that says why; the others
+go on.
+"""
+from __future__ import annotations
+
+import argparse
+import logging
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..atomic import atomic_write_bytes, atomic_write_text
+from ..errors import ConfigError, HardMatchError, RunError
+from .html import Cell, esc, page, table
+from .runs import PairRow, Run, load_run
+from .tables import metric_title, pct
+
+log = logging.getLogger(__name__)
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("run", metavar="RUN", help="a run folder (runs/<method>/<run_id>/) or its results.json")
+    p.add_argument("-o", "--out", required=True, type=Path, help="output folder (created)")
+    p.add_argument("--data", type=Path, default=None,
+                   help="dataset root (default: the root recorded in results.json)")
+    p.add_argument("--max-matches", type=int, default=300,
+                   help="matches drawn per class (inliers, outliers), evenly spaced (default 300)")
+    p.add_argument("--max-lines", type=int, default=24, help="GT points whose epipolar lines are drawn (default 24)")
+
+
+@dataclass(frozen=True)
+class PageInfo:
+    """What the index needs about one pair page."""
+
+    row: PairRow
+    file: str
+    maa10: float | None
+    n_inliers_view: int | None
+    note: str
+
+
+def _page_name(key: str) -> str:
+    from ..runner import pair_file
+
+    return pair_file(key)
+
+
+def _facts(row: PairRow, run: Run, extra: list[tuple[str, str]]) -> str:
+    s = row.scores
+    items = [("status", row.status), ("category", row.category), ("labels", ", ".join(row.labels) or "–"),
+             ("matches", "–" if row.n_matches is None else str(row.n_matches)),
+             ("inliers (run)", "–" if row.n_inliers is None else str(row.n_inliers)),
+             ("GT points", "–" if row.n_gt is None else str(row.n_gt))]
+    for k in ("mAA@10px", "mAA@5px", "pck@1px", "pck@3px", "pck@5px", "pck@10px"):
+        if k in s:
+            items.append((metric_title(k), f"{pct(s[k])} %"))
+    if row.match_time_s is not None:
+        items.append(("match time", f"{row.match_time_s:.3f} s"))
+    items += extra
+    if row.error:
+        items.append(("error", row.error))
+    return '<dl class="facts">' + "".join(f"<dt>{esc(k)}</dt><dd>{esc(v)}</dd>" for k, v in items) + "</dl>"
+
+
+def render_pair(run: Run, row: PairRow, data_root: Path, out: Path, nav: tuple[str | None, str | None], *,
+                max_matches: int, max_lines: int) -> PageInfo:
+    """Write ``out/pairs/<name>.html`` (+ its two images) for one pair; returns index info.
+    Raises :class:`HardMatchError` subclasses for missing files (the caller records them)."""
+    from ..dataset import Pair, load_gt
+    from ..runner import load_match
+    from .view import LAYER_JS, analyse_pair, estimator_from_protocol, pair_svg
+
+    name = _page_name(row.pair)
+    cat, _, pname = row.pair.rpartition("/")
+    pair = Pair(root=data_root, dir=data_root / row.pair, category=cat, name=pname)
+    gt = load_gt(pair)
+    img_dir = out / "pairs" / name
+    for src, dst in ((pair.image_A, "A.jpg"), (pair.image_B, "B.jpg")):
+        atomic_write_bytes(img_dir / dst, src.read_bytes())
+    mpath = run.dir / "matches" / f"{name}.npz"
+    analysis = None
+    kA = kB = np.zeros((0, 2))
+    extra: list[tuple[str, str]] = []
+    note = ""
+    if mpath.exists():
+        m = load_match(mpath)
+        kA, kB = np.asarray(m.kpts_A, dtype=np.float64), np.asarray(m.kpts_B, dtype=np.float64)
+        if row.status in ("ok", "failed") and len(kA):
+            analysis = analyse_pair(m.kpts_A, m.kpts_B, gt.corr, estimator_from_protocol(run.results["protocol"]))
+            extra.append(("inliers (recomputed)", f"{int(analysis.inliers.sum())} of {len(kA)}"))
+            if analysis.fallback:
+                extra.append(("F", "estimation failed: the official fallback F was scored"))
+            if analysis.maa10 is not None and "mAA@10px" in row.scores and abs(analysis.maa10 - row.scores["mAA@10px"]) > 1e-6:
+                note = (f"recomputed mAA@10px {pct(analysis.maa10, 2)} differs from the run's "
+                        f"{pct(row.scores['mAA@10px'], 2)} (other OpenCV version?)")
+                extra.append(("note", note))
+    elif row.status in ("ok", "failed"):
+        note = "no cached matches in the run folder"
+        extra.append(("note", note))
+    svg = pair_svg(f"{name}/A.jpg", f"{name}/B.jpg", gt.size_A, gt.size_B, kpts_A=kA, kpts_B=kB,
+                   analysis=analysis, gt=gt.corr, max_matches=max_matches, max_lines=max_lines)
+    n_in = int(analysis.inliers.sum()) if analysis is not None else 0
+    n_out = len(kA) - n_in
+    shown = (f"matches drawn: up to {max_matches} inliers and {max_matches} outliers, evenly spaced"
+             if max(n_in, n_out) > max_matches else "all matches drawn")
+    prev_a = f'<a href="{esc(nav[0])}">← previous</a>' if nav[0] else ""
+    next_a = f'<a href="{esc(nav[1])}">next →</a>' if nav[1] else ""
+    body = (f'<nav class="pager"><a href="../index.html">index</a>{prev_a}{next_a}</nav>'
+            f"<h1>{esc(row.pair)}</h1>"
+            f'<p class="muted">{esc(run.display_name)} · {esc(run.describe_setting())}</p>'
+            + _facts(row, run, extra)
+            + '<div class="controls">'
+            + f'<label><input type="checkbox" data-layer="inliers" checked> inliers of F ({n_in})</label>'
+            + f'<label><input type="checkbox" data-layer="outliers" checked> outliers ({n_out})</label>'
+            + f'<label><input type="checkbox" data-layer="gt" checked> GT points ({len(gt.corr)})</label>'
+            + '<label><input type="checkbox" data-layer="epilines" checked> epipolar lines of GT points</label>'
+            + "</div>"
+            + '<p class="legend muted"><span><i class="swatch" style="background:#34c759"></i>inlier match / '
+              f"GT point within {10:g} px of its epipolar line</span>"
+              '<span><i class="swatch" style="background:#ff3b30"></i>outlier match</span>'
+              '<span><i class="swatch" style="background:#ff9f0a"></i>GT point farther</span>'
+              '<span><i class="swatch" style="background:#0a84ff"></i>GT point (no F)</span>'
+              f"<span>{esc(shown)}</span></p>"
+            + f'<div class="pairview">{svg}</div>')
+    atomic_write_text(out / "pairs" / f"{name}.html", page(f"{row.pair} · {run.display_name}", body, script=LAYER_JS))
+    return PageInfo(row=row, file=f"pairs/{name}.html", maa10=row.scores.get("mAA@10px"),
+                    n_inliers_view=n_in if analysis is not None else None, note=note)
+
+
+def _error_page(run: Run, row: PairRow, out: Path, err: HardMatchError) -> PageInfo:
+    name = _page_name(row.pair)
+    body = (f'<nav class="pager"><a href="../index.html">index</a></nav><h1>{esc(row.pair)}</h1>'
+            f'<p class="note">This pair cannot be drawn: {esc(err)}</p>' + _facts(row, run, []))
+    atomic_write_text(out / "pairs" / f"{name}.html", page(f"{row.pair} · {run.display_name}", body))
+    return PageInfo(row=row, file=f"pairs/{name}.html", maa10=row.scores.get("mAA@10px"), n_inliers_view=None,
+                    note=f"cannot draw: {err}")
+
+
+def difficulty_order(rows: list[PairRow], key: str = "mAA@10px") -> list[PairRow]:
+    """Hardest first: ascending per-pair score, unscored pairs last, ties by pair key."""
+    return sorted(rows, key=lambda r: (key not in r.scores, r.scores.get(key, 0.0), r.pair))
+
+
+def index_page(run: Run, infos: list[PageInfo]) -> str:
+    headers = [("Difficulty rank", "ascending"), "Pair", "Category", "Labels", "Status",
+               ("mAA@10px", "ascending"), ("PCK@5px", "ascending"), ("PCK@10px", "ascending"),
+               ("Matches", "descending"), ("Inliers", "descending"), "Note"]
+    rows = []
+    for rank, info in enumerate(infos, start=1):
+        r = info.row
+        rows.append([
+            Cell(str(rank), sort=rank, cls="num"),
+            Cell(markup=f'<a href="{esc(info.file)}">{esc(r.pair)}</a>', sort=r.pair),
+            Cell(r.category), Cell(", ".join(r.labels)), Cell(r.status),
+            *[Cell(pct(r.scores.get(k)), sort=repr(r.scores[k]) if k in r.scores else "", cls="num")
+              for k in ("mAA@10px", "pck@5px", "pck@10px")],
+            Cell("–" if r.n_matches is None else str(r.n_matches), sort="" if r.n_matches is None else r.n_matches,
+                 cls="num"),
+            Cell("–" if r.n_inliers is None else str(r.n_inliers), sort="" if r.n_inliers is None else r.n_inliers,
+                 cls="num"),
+            Cell(info.note),
+        ])
+    m = run.metrics
+    summary = ", ".join(f"{metric_title(k)} {pct(m[k])}" for k in run.metric_spec[1] if k in m)
+    body = (f"<h1>{esc(run.display_name)}: pair by pair</h1>"
+            f'<p class="muted">{esc(run.describe_setting())}<br>{esc(summary)} · run {esc(run.run_id)}</p>'
+            '<p class="note">Sorted by difficulty for this method (lowest per-pair mAA@10px first). '
+            "Click a column header to sort, a pair to open it.</p>"
+            + table(headers, rows, table_id="pairs"))
+    return page(f"{run.display_name}: pairs", body)
+
+
+def run(args: argparse.Namespace) -> int:
+    if args.max_matches < 0 or args.max_lines < 0:
+        raise ConfigError("--max-matches and --max-lines must be >= 0")
+    r = load_run(args.run)
+    if r.protocol_name != "fundamental":
+        raise RunError(f"{r.results_path}: hardmatch view draws fundamental-protocol runs; this run uses the "
+                       f"{r.protocol_name} protocol")
+    data_root = Path(args.data or r.results["dataset"].get("root") or "")
+    if not data_root.is_dir():
+        raise RunError(f"{r.results_path}: the dataset root {data_root} does not exist here; pass --data ROOT")
+    out: Path = args.out
+    out.mkdir(parents=True, exist_ok=True)
+    ordered = difficulty_order(list(r.pairs))
+    names = [f"{_page_name(row.pair)}.html" for row in ordered]
+    infos = []
+    problems = 0
+    for i, row in enumerate(ordered):
+        nav = (names[i - 1] if i > 0 else None, names[i + 1] if i + 1 < len(ordered) else None)
+        try:
+            infos.append(render_pair(r, row, data_root, out, nav, max_matches=args.max_matches,
+                                     max_lines=args.max_lines))
+        except HardMatchError as e:  # one bad pair never stops the others; its page says why
+            log.warning("%s: %s", row.pair, e)
+            problems += 1
+            infos.append(_error_page(r, row, out, e))
+    atomic_write_text(out / "index.html", index_page(r, infos))
+    print(f"{len(infos)} pair pages written to {out / 'index.html'}"
+          + (f" ({problems} could not be drawn; see their pages)" if problems else ""))
+    return 0
