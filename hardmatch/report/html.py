@@ -141,7 +141,7 @@ def board_section(board: Board, plot_dir: str, index: int) -> str:
     figs = []
     for name, cap in captions.items():
         src = f"{plot_dir}/{name}"
-        figs.append(f'<figure><a href="{esc(src)}.svg"><img src="{esc(src)}.png" alt="{esc(cap)}" loading="lazy"></a>'
+        figs.append(f'<figure><a href="{esc(src)}.svg"><img src="{esc(src)}.png" alt="{esc(cap)}"></a>'
                     f"<figcaption>{esc(cap)} <a href=\"{esc(src)}.svg\">SVG</a></figcaption></figure>")
     parts += ["<h3>Figures</h3>", '<div class="plots">' + "".join(figs) + "</div>", "</section>"]
     return "\n".join(parts)

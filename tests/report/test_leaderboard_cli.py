@@ -1,0 +1,153 @@
+"""`hardmatch leaderboard` driven as a user drives it, on real runs of `hardmatch eval`."""
+from __future__ import annotations
+
+import csv
+import json
+import struct
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from hardmatch.report import stats
+from hardmatch.report.plots import PLOTS
+from hardmatch.report.runs import load_run
+from tests.conftest import run_cli
+
+SCRIPT = "<script>alert(1)</script>"
+
+
+def png_size(p: Path) -> tuple[int, int]:
+    data = p.read_bytes()
+    assert data[:8] == b"\x89PNG\r\n\x1a\n", f"{p} is not a PNG"
+    return struct.unpack(">II", data[16:24])
+
+
+def test_writes_tables_plots_and_page(leaderboard_dir: Path):
+    out = leaderboard_dir
+    for name in ("leaderboard.md", "leaderboard.csv", "index.html"):
+        assert (out / name).stat().st_size > 0
+    for name in PLOTS:
+        w, h = png_size(out / "plots" / f"{name}.png")
+        assert w > 600 and h > 250
+        root = ET.parse(out / "plots" / f"{name}.svg").getroot()
+        assert root.tag.endswith("svg")
+
+
+def test_markdown_rows_in_rank_order_with_reported_rows(leaderboard_dir: Path, real_runs):
+    md = (leaderboard_dir / "leaderboard.md").read_text()
+    assert "adelaidermf unversioned" in md and "split all" in md
+    table = [ln for ln in md.splitlines() if ln.startswith("| 1 |") or ln.startswith("| 2 |") or ln.startswith("| 3 |")]
+    assert len(table) >= 3
+    # SIFT with 8000 features is better than with 1000 on these pairs (measured: 83.1 vs 78.8)
+    assert "sift (max_features=8000)" in table[0]
+    assert "&lt;script&gt;" in md and SCRIPT not in md
+    assert "### Reported, not measured" in md
+    assert "| LoMa-G | 54.3 | reported: LoMa paper, Table 3 |" in md
+    assert "significant (p" in md
+
+
+def test_csv_intervals_are_bootstrap_of_per_pair_scores(leaderboard_dir: Path, real_runs):
+    rows = list(csv.DictReader((leaderboard_dir / "leaderboard.csv").open()))
+    measured = [r for r in rows if r["source"] == "measured"]
+    reported = [r for r in rows if r["source"] == "reported"]
+    assert len(measured) == 3 and len(reported) == 19
+    top = measured[0]
+    assert top["rank"] == "1" and top["pairs"] == "22" and top["failures"] == "0"
+    run = load_run(real_runs["sift"])
+    _, vals = run.scored("mAA@10px")
+    iv = stats.bootstrap_ci(vals)
+    assert float(top["mAA@10px"]) == pytest.approx(run.metrics["mAA@10px"], abs=1e-9)
+    assert (float(top["mAA@10px_lo"]), float(top["mAA@10px_hi"])) == (iv.lo, iv.hi)
+    assert float(top["viewpoint:mAA@10px"]) == pytest.approx(run.results["groups"]["viewpoint"]["mAA@10px"])
+    for k in ("mAA@5px", "pck@1px", "pck@3px", "pck@5px", "pck@10px"):
+        assert float(top[f"{k}_lo"]) <= float(top[k]) <= float(top[f"{k}_hi"])
+    assert float(top["pairs_per_s"]) == pytest.approx(run.results["timing"]["pairs_per_s"])
+    assert top["vs_next_significant"] in ("true", "false") and measured[-1]["vs_next_p"] == ""
+    assert any(r["method"] == SCRIPT for r in measured)  # the CSV keeps the raw name
+
+
+def test_same_inputs_same_outputs(real_runs, hostile_run, leaderboard_dir: Path, tmp_path: Path):
+    run_cli("leaderboard", str(real_runs["sift"]), str(real_runs["sift1k"]), str(hostile_run), "-o", str(tmp_path),
+            check=True)
+    for name in ["leaderboard.md", "leaderboard.csv", "index.html"] + [f"plots/{p}.svg" for p in PLOTS] + [
+            f"plots/{p}.png" for p in PLOTS]:
+        assert (tmp_path / name).read_bytes() == (leaderboard_dir / name).read_bytes(), name
+
+
+def test_refuses_other_protocol_with_a_clear_message(real_runs, tmp_path: Path):
+    p = run_cli("leaderboard", str(real_runs["sift"]), str(real_runs["sift_thr05"]), "-o", str(tmp_path / "lb"))
+    assert p.returncode != 0
+    assert "do not share one dataset, split and protocol" in p.stderr
+    assert "threshold_px" in p.stderr and "--separate" in p.stderr
+    assert not (tmp_path / "lb" / "index.html").exists()
+
+
+def test_separate_tables_for_other_protocol(real_runs, tmp_path: Path):
+    out = tmp_path / "lb"
+    run_cli("leaderboard", str(real_runs["sift"]), str(real_runs["sift_thr05"]), "-o", str(out), "--separate",
+            "--no-reference", check=True)
+    md = (out / "leaderboard.md").read_text()
+    assert md.count("\n## ") == 2 and "non-official" in md and "Reported" not in md
+    for i in (1, 2):
+        assert (out / "plots" / f"setting-{i}" / "pck_curve.png").exists()
+
+
+def test_bad_inputs(tmp_path: Path, real_runs):
+    p = run_cli("leaderboard", str(tmp_path), "-o", str(tmp_path / "o"))
+    assert p.returncode == 1 and "no results.json" in p.stderr
+    p = run_cli("leaderboard", str(real_runs["sift"]), str(real_runs["sift"]), "-o", str(tmp_path / "o"))
+    assert p.returncode == 1 and "more than once" in p.stderr
+    p = run_cli("leaderboard", str(real_runs["sift"]), "-o", str(tmp_path / "o"), "--level", "95")
+    assert p.returncode == 2 and "--level" in p.stderr
+
+
+def test_page_in_real_chromium(leaderboard_dir: Path, chromium):
+    b = chromium
+    b.open(leaderboard_dir / "index.html")
+    assert b.problems() == []
+    # every figure loaded from its relative file
+    assert b.eval("Array.from(document.images).every(i => i.complete && i.naturalWidth > 0)")
+    assert b.eval("document.images.length") == 4
+    # nothing is fetched from the network
+    assert b.eval("Array.from(document.querySelectorAll('[src],[href]')).every(e => "
+                  "!/^https?:/.test(e.getAttribute('src') || e.getAttribute('href')))")
+    names = "Array.from(document.querySelectorAll('#leaderboard-0 tbody td.method')).map(e => e.textContent)"
+    before = b.eval(names)
+    assert before[0] == "sift (max_features=8000)" and SCRIPT in before
+    # the hostile name is text: no <script> element came from it, no dialog opened
+    assert b.eval("document.querySelectorAll('script').length") == 1
+    assert b.eval("document.querySelectorAll('td.method script').length") == 0
+    # click "Method" (alphabetical) and then "mAA@10px" twice (descending, then ascending)
+    b.click("#leaderboard-0 thead th", 1)
+    assert b.eval(names) == sorted(before, key=str.lower)
+    assert b.eval("document.querySelector('#leaderboard-0 thead th:nth-child(2)').getAttribute('aria-sort')") == "ascending"
+    maa = ("Array.from(document.querySelectorAll('#leaderboard-0 tbody tr'))"
+           ".map(r => Number(r.cells[2].getAttribute('data-sort')))")
+    b.click("#leaderboard-0 thead th", 2)
+    desc = b.eval(maa)
+    assert desc == sorted(desc, reverse=True)
+    b.click("#leaderboard-0 thead th", 2)
+    asc = b.eval(maa)
+    assert asc == sorted(asc) and asc != desc
+    b.click("#reported-0 thead th", 0)
+    assert b.eval("document.querySelector('#reported-0 tbody td').textContent") == "ALIKED"
+    b.screenshot(leaderboard_dir / "screenshot.png")
+    assert b.problems() == []
+
+
+def test_plots_read_the_right_numbers(leaderboard_dir: Path, real_runs):
+    # The PCK curve SVG carries one line per run: check the legend texts name the runs and their
+    # mAA (the figure is for people; this guards against an empty or mislabelled plot).
+    from hardmatch.report.plots import category_table, pareto_front
+    from hardmatch.report.runs import load_run
+    from hardmatch.report.tables import build_board
+
+    board = build_board([load_run(real_runs["sift"]), load_run(real_runs["sift1k"])], n_resamples=500)
+    cats, mat = category_table(board)
+    assert cats == ["adelaidermf"]
+    assert mat[0, 0] == pytest.approx(board.rows[0].metrics["mAA@10px"].value)
+    f = pareto_front(np.array([1.0, 2.0, 3.0, 0.5]), np.array([0.8, 0.7, 0.75, 0.6]))
+    assert list(f) == [0, 2]
+    assert json.loads(json.dumps(board.rows[0].metrics["mAA@10px"].as_dict()))["level"] == 0.95

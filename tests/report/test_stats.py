@@ -1,0 +1,129 @@
+"""Bootstrap intervals and paired tests against cases computed by hand."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from hardmatch.errors import ConfigError
+from hardmatch.report import stats
+
+
+def test_bootstrap_hand_case_one_success_in_four():
+    # x = [0, 0, 0, 1]: the resample mean is k/4 with k ~ Binomial(4, 1/4).
+    # P(k) = 81, 108, 54, 12, 1 (/256); CDF = .316, .738, .949, .996, 1.
+    # 2.5 % quantile: k = 0 -> 0.0; 97.5 % quantile: first CDF >= .975 is k = 3 -> 0.75.
+    iv = stats.bootstrap_ci([0, 0, 0, 1])
+    assert iv.exact
+    assert iv.value == 0.25
+    assert (iv.lo, iv.hi) == (0.0, 0.75)
+    # 50 % interval: 25 % quantile -> k = 0 (CDF .316); 75 % quantile -> k = 2 (CDF .738 < .75 <= .949)
+    iv50 = stats.bootstrap_ci([0, 0, 0, 1], level=0.5)
+    assert (iv50.lo, iv50.hi) == (0.0, 0.5)
+
+
+def test_bootstrap_hand_case_two_values():
+    # x = [0.2, 0.6]: resample means 0.2 (1/4), 0.4 (1/2), 0.6 (1/4); 80 % interval = 10 % / 90 %
+    # quantiles -> 0.2 and 0.6; 40 % interval = 30 % / 70 % quantiles -> 0.4 and 0.4.
+    assert (stats.bootstrap_ci([0.2, 0.6], level=0.8).lo, stats.bootstrap_ci([0.2, 0.6], level=0.8).hi) == (0.2, 0.6)
+    iv = stats.bootstrap_ci([0.2, 0.6], level=0.4)
+    assert iv.lo == pytest.approx(0.4) and iv.hi == pytest.approx(0.4)
+
+
+def test_exact_distribution_is_a_probability_distribution():
+    means, probs = stats._exact_bootstrap_means(np.array([0.0, 1.0, 3.0]))
+    assert len(means) == stats.n_bootstrap_outcomes(3) == 10
+    assert probs.sum() == pytest.approx(1.0)
+    # E[resample mean] = sample mean
+    assert float(np.dot(means, probs)) == pytest.approx(4.0 / 3.0)
+
+
+def test_monte_carlo_agrees_with_exact_enumeration():
+    x = [0, 0, 0, 1]
+    mc = stats.bootstrap_ci(x, exact_limit=0, n_resamples=20000, seed=3)
+    assert not mc.exact
+    assert (mc.lo, mc.hi) == (0.0, 0.75)
+
+
+def test_bootstrap_large_sample_close_to_normal_theory():
+    rng = np.random.default_rng(0)
+    x = rng.uniform(0, 1, size=900)
+    iv = stats.bootstrap_ci(x)
+    se = x.std(ddof=0) / math.sqrt(x.size)
+    assert not iv.exact
+    assert iv.lo == pytest.approx(x.mean() - 1.96 * se, abs=0.25 * se)
+    assert iv.hi == pytest.approx(x.mean() + 1.96 * se, abs=0.25 * se)
+
+
+def test_bootstrap_is_deterministic_and_seeded():
+    x = np.linspace(0, 1, 50) ** 2
+    assert stats.bootstrap_ci(x, seed=1) == stats.bootstrap_ci(x, seed=1)
+    assert stats.bootstrap_ci(x, seed=1) != stats.bootstrap_ci(x, seed=2)
+
+
+def test_bootstrap_degenerate_inputs():
+    d = stats.bootstrap_ci([0.4, 0.4, 0.4]).as_dict()
+    assert d == pytest.approx({"value": 0.4, "lo": 0.4, "hi": 0.4, "level": 0.95})
+    assert d["lo"] == d["value"] == d["hi"]
+    assert math.isnan(stats.bootstrap_ci([]).value)
+    with pytest.raises(ConfigError, match="finite"):
+        stats.bootstrap_ci([0.1, float("nan")])
+    with pytest.raises(ConfigError, match="level"):
+        stats.bootstrap_ci([0.1, 0.2], level=1.0)
+    with pytest.raises(ConfigError, match="1-D"):
+        stats.bootstrap_ci([[0.1, 0.2]])
+
+
+def test_sign_flip_hand_cases():
+    # d = [1, 2, 3]: of the 8 sign patterns only (+,+,+) and (-,-,-) reach |sum| = 6 -> p = 2/8.
+    assert stats.sign_flip_test([1, 2, 3]) == (0.25, True)
+    # d = [1, -1]: patterns give |sum| 0, 2, 2, 0; observed 0 -> every pattern counts -> p = 1.
+    assert stats.sign_flip_test([1, -1]) == (1.0, True)
+    # d = [1, 1, 1, 1, 1]: p = 2 / 32
+    assert stats.sign_flip_test([1] * 5)[0] == pytest.approx(2 / 32)
+    # zeros carry no sign: [0, 0, 2] behaves as [2] -> p = 1 (2 of 2 patterns)
+    assert stats.sign_flip_test([0, 0, 2])[0] == 1.0
+    assert stats.sign_flip_test([0, 0]) == (1.0, True)
+
+
+def test_sign_flip_monte_carlo_matches_exact_and_is_never_zero():
+    d = np.array([0.3, 0.1, 0.25, -0.05, 0.2, 0.15, 0.1, 0.05, 0.12, -0.02])
+    exact, is_exact = stats.sign_flip_test(d)
+    assert is_exact
+    mc, is_exact_mc = stats.sign_flip_test(d, exact_limit=0, n_resamples=40000, seed=5)
+    assert not is_exact_mc
+    assert mc == pytest.approx(exact, abs=0.004)
+    big = np.full(200, 0.1)
+    p, _ = stats.sign_flip_test(big, n_resamples=1000)
+    assert p == pytest.approx(1 / 1001)
+
+
+def test_paired_test_same_pairs_required_and_values():
+    a = [0.9, 0.8, 0.7]
+    b = [0.6, 0.6, 0.6]
+    t = stats.paired_test(a, b)
+    assert t.mean_diff == pytest.approx(0.2)
+    assert t.p_value == 0.25 and t.n == 3 and t.n_nonzero == 3 and t.exact
+    assert not t.significant(0.05)
+    # the interval of the mean difference: d = [.3, .2, .1] -> min and max resample means .1 and .3
+    assert t.ci.lo >= 0.1 - 1e-12 and t.ci.hi <= 0.3 + 1e-12
+    with pytest.raises(ConfigError, match="same pairs"):
+        stats.paired_test([0.1, 0.2], [0.1])
+
+
+def test_paired_test_detects_a_clear_difference():
+    rng = np.random.default_rng(2)
+    b = rng.uniform(0.2, 0.6, 300)
+    a = b + 0.05 + rng.normal(0, 0.05, 300)
+    t = stats.paired_test(a, b)
+    assert t.significant(0.05) and t.p_value < 0.001
+    assert t.ci.lo > 0
+
+
+def test_weighted_quantile_rule():
+    v = np.array([3.0, 1.0, 2.0])
+    w = np.array([1.0, 1.0, 2.0])  # P(1)=.25, P(2)=.5, P(3)=.25
+    assert stats.weighted_quantile(v, w, 0.25) == 1.0  # CDF(1) = .25 reaches q exactly
+    assert stats.weighted_quantile(v, w, 0.26) == 2.0
+    assert stats.weighted_quantile(v, w, 0.76) == 3.0
