@@ -78,7 +78,8 @@ def plot_pck_curve(board: Board, out_dir: Path, name: str = "pck_curve") -> list
     ax.set_xlim(left=0)
     ax.grid(True, alpha=0.3)
     ax.set_title(f"PCK against threshold\n{_title(board)}", fontsize=9)
-    ax.legend(fontsize=8, loc="upper left", frameon=False)
+    fig.legend(*ax.get_legend_handles_labels(), fontsize=8, loc="outside lower center",
+               ncol=2 if len(board.rows) > 1 else 1, frameon=False)
     return _save(fig, out_dir, name)
 
 
@@ -135,8 +136,6 @@ def plot_speed_accuracy(board: Board, out_dir: Path, name: str = "speed_accuracy
         y = 100 * iv.value
         ax.errorbar([r.pairs_per_s], [y], yerr=[[y - 100 * iv.lo], [100 * iv.hi - y]], color=color(i),
                     marker=_MARKERS[i % len(_MARKERS)], markersize=7, capsize=3, lw=1.2, label=r.label)
-        ax.annotate(r.label, (r.pairs_per_s, y), textcoords="offset points", xytext=(7, 5), fontsize=8,
-                    color=color(i))
     if len(pts) >= 2:
         s = np.array([r.pairs_per_s for _, r in pts])
         a = np.array([r.metrics[board.main].value for _, r in pts])
@@ -157,7 +156,8 @@ def plot_speed_accuracy(board: Board, out_dir: Path, name: str = "speed_accuracy
     if not pts:
         ax.text(0.5, 0.5, "no run reports its speed", transform=ax.transAxes, ha="center", color="#999")
     else:
-        ax.legend(fontsize=8, loc="best", frameon=False)
+        fig.legend(*ax.get_legend_handles_labels(), fontsize=8, loc="outside lower center",
+                   ncol=min(3, len(pts) + 1), frameon=False)
     return _save(fig, out_dir, name)
 
 

@@ -1,0 +1,141 @@
+"""`hardmatch view` and `hardmatch compare` on real runs, as a user runs them."""
+from __future__ import annotations
+
+import csv
+import json
+import re
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from hardmatch.report.runs import load_run
+from hardmatch.report.view import clip_line, spaced
+from tests.conftest import run_cli
+
+from .conftest import copy_run
+
+
+@pytest.fixture(scope="session")
+def view_dir(real_runs, tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("view")
+    p = run_cli("view", str(real_runs["sift1k"]), "-o", str(out), check=True)
+    assert "22 pair pages written" in p.stdout
+    return out
+
+
+def test_view_writes_one_page_per_pair_and_an_index(view_dir: Path, real_runs):
+    run = load_run(real_runs["sift1k"])
+    pages = sorted((view_dir / "pairs").glob("*.html"))
+    assert len(pages) == 22
+    index = (view_dir / "index.html").read_text()
+    # the index lists pairs hardest first (ascending per-pair mAA@10px)
+    order = re.findall(r'<a href="pairs/([^"]+)\.html">', index)
+    scores = {p.pair.replace("/", "__"): p.scores["mAA@10px"] for p in run.pairs}
+    assert len(order) == 22 and [scores[o] for o in order] == sorted(scores[o] for o in order)
+    for p in run.pairs:
+        d = view_dir / "pairs" / p.pair.replace("/", "__")
+        assert (d / "A.jpg").read_bytes()[:2] == b"\xff\xd8"
+
+
+def test_view_recomputes_the_runs_inliers(view_dir: Path, real_runs):
+    """The inliers drawn are those of the F the run scored: same count as the runner recorded,
+    and the page's PCK is the run's."""
+    run = load_run(real_runs["sift1k"])
+    for p in run.pairs:
+        html = (view_dir / "pairs" / f"{p.pair.replace('/', '__')}.html").read_text()
+        m = re.search(r"inliers \(recomputed\)</dt><dd>(\d+) of (\d+)</dd>", html)
+        assert m, p.pair
+        assert (int(m.group(1)), int(m.group(2))) == (p.n_inliers, p.n_matches), p.pair
+        assert "differs from the run" not in html
+        svg_inl = re.search(r'<g id="inliers"[^>]*>(.*?)</g>', html).group(1).count("<line")
+        assert svg_inl == min(p.n_inliers, 300)
+        assert html.count("<circle") >= 2 * p.n_gt
+
+
+def test_view_pages_in_real_chromium(view_dir: Path, chromium):
+    b = chromium
+    b.open(view_dir / "index.html")
+    assert b.problems() == []
+    first = b.eval("document.querySelector('#pairs tbody a').getAttribute('href')")
+    # sort by mAA@10px descending (click twice: ascending first, as data-first says)
+    b.click("#pairs thead th", 5)
+    b.click("#pairs thead th", 5)
+    vals = b.eval("Array.from(document.querySelectorAll('#pairs tbody tr')).map(r => Number(r.cells[5].getAttribute('data-sort')))")
+    assert vals == sorted(vals, reverse=True)
+    b.open(view_dir / first)
+    assert b.problems() == []  # images load from the folder, no script error
+    assert b.eval("document.querySelectorAll('svg image').length") == 2
+    visible = "getComputedStyle(document.getElementById('inliers')).display"
+    assert b.eval(visible) != "none"
+    b.click("input[data-layer=inliers]")
+    assert b.eval(visible) == "none"
+    b.screenshot(view_dir / "screenshot.png")
+
+
+def test_view_survives_missing_matches_and_images(real_runs, tmp_path: Path):
+    run = copy_run(real_runs["sift1k"], tmp_path / "run")
+    npz = sorted((run / "matches").glob("*.npz"))
+    npz[0].unlink()
+    data = tmp_path / "data"
+    shutil.copytree(load_run(run).results["dataset"]["root"], data)
+    victim = load_run(run).pairs[1].pair
+    (data / victim / "B_lr.jpg").unlink()
+    out = tmp_path / "view"
+    p = run_cli("view", str(run), "-o", str(out), "--data", str(data), check=True)
+    assert "1 could not be drawn" in p.stdout
+    assert len(list((out / "pairs").glob("*.html"))) == 22
+    broken = (out / "pairs" / f"{victim.replace('/', '__')}.html").read_text()
+    assert "cannot be drawn" in broken and "B_lr.jpg" in broken
+    no_matches = (out / "pairs" / f"{npz[0].stem}.html").read_text()
+    assert "no cached matches in the run folder" in no_matches
+
+
+def test_view_bad_inputs(real_runs, tmp_path: Path):
+    p = run_cli("view", str(real_runs["sift"]), "-o", str(tmp_path / "v"), "--data", str(tmp_path / "nowhere"))
+    assert p.returncode == 1 and "pass --data" in p.stderr
+    p = run_cli("view", str(tmp_path), "-o", str(tmp_path / "v"))
+    assert p.returncode == 1 and "not a run folder" in p.stderr
+
+
+def test_compare_reports_groups_pairs_and_winners(real_runs, tmp_path: Path):
+    a, b = load_run(real_runs["sift"]), load_run(real_runs["sift1k"])
+    p = run_cli("compare", str(a.dir), str(b.dir), "--csv", str(tmp_path / "d.csv"), "--json", str(tmp_path / "d.json"),
+                "--top", "3", check=True)
+    out = p.stdout
+    assert "A = sift (max_features=8000)" in out and "B = sift (max_features=1000)" in out
+    assert re.search(r"^all\s+22\s", out, re.M) and re.search(r"^viewpoint\s+22\s", out, re.M)
+    assert "Pairs where A (sift (max_features=8000)) wins most:" in out
+    rows = list(csv.DictReader((tmp_path / "d.csv").open()))
+    assert len(rows) == 22
+    sa = dict(zip(*a.scored("mAA@10px")))
+    sb = dict(zip(*b.scored("mAA@10px")))
+    for r in rows:
+        assert float(r["A-B"]) == pytest.approx(sa[r["pair"]] - sb[r["pair"]])
+    diffs = [float(r["A-B"]) for r in rows]
+    assert diffs == sorted(diffs, reverse=True)
+    j = json.loads((tmp_path / "d.json").read_text())
+    assert j["overall"]["A-B"] == pytest.approx(a.metrics["mAA@10px"] - b.metrics["mAA@10px"])
+    assert j["wins_A"] == [r["pair"] for r in rows[:3] if float(r["A-B"]) > 0]
+    assert j["wins_B"] == [r["pair"] for r in rows[::-1][:3] if float(r["A-B"]) < 0]
+    # the listed winner appears in the text with its difference
+    top = rows[0]
+    assert f"{top['pair']}" in out and f"{100 * float(top['A-B']):+6.1f}" in out
+
+
+def test_compare_refuses_other_protocol(real_runs):
+    p = run_cli("compare", str(real_runs["sift"]), str(real_runs["sift_thr05"]))
+    assert p.returncode == 1 and "cannot compare" in p.stderr and "threshold_px" in p.stderr
+
+
+def test_clip_line_and_spacing():
+    # x = 5 inside 10 x 20: from (5, 0) to (5, 20)
+    seg = clip_line(np.array([1.0, 0.0, -5.0]), 10, 20)
+    assert sorted([(seg[0], seg[1]), (seg[2], seg[3])]) == [(5.0, 0.0), (5.0, 20.0)]
+    # the diagonal y = x through the corner (0, 0) of a 10 x 10 square
+    seg = clip_line(np.array([1.0, -1.0, 0.0]), 10, 10)
+    assert sorted([(seg[0], seg[1]), (seg[2], seg[3])]) == [(0.0, 0.0), (10.0, 10.0)]
+    assert clip_line(np.array([1.0, 0.0, -50.0]), 10, 10) is None
+    assert list(spaced(3, 5)) == [0, 1, 2]
+    assert list(spaced(11, 3)) == [0, 5, 10]
