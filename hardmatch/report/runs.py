@@ -120,10 +120,12 @@ class Run:
         """One line naming the dataset, split and protocol (for headings and messages)."""
         d = self.results["dataset"]
         p = self.results["protocol"]
-        est = (p.get("estimator") or {}).get("name", "?")
         official = "official" if p.get("official") else "non-official"
+        how = official
+        if p["name"] == "fundamental":
+            how += f", {(p.get('estimator') or {}).get('name', '?')}"
         return (f"{d['name']} {d['version']} (fingerprint {str(d['fingerprint'])[:8]}), split {self.results['split']}, "
-                f"{p['name']} protocol ({official}, {est})")
+                f"{p['name']} protocol ({how})")
 
 
 # --------------------------------------------------------------------------------------------

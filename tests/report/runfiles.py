@@ -95,3 +95,30 @@ def write_run(root: Path, method: str, curves: dict[str, list[float]], *, labels
 def step_curve(err_px: float) -> list[float]:
     """PCK curve of a pair whose GT points all have epipolar error ``err_px``: 0 below, 1 from it on."""
     return [0.0 if t == 0 else float(t >= err_px) for t in THRESHOLDS]
+
+
+def write_corr_run(root: Path, method: str, point_pck: dict[str, dict[str, float]], *, run_id: str = "c0") -> Path:
+    """A correspondence-protocol run folder: ``point_pck`` maps pair -> {pck@5px, ..., pck@20px}."""
+    d = root / method / run_id
+    d.mkdir(parents=True, exist_ok=True)
+    keys = list(point_pck)
+    metric_keys = ["pck@5px", "pck@10px", "pck@15px", "pck@20px"]
+    metrics = {k: float(np.mean([point_pck[p][k] for p in keys])) for k in metric_keys}
+    res = {
+        "schema": "hardmatch.results/1", "method": {"name": method, "config": {}, "display_name": method},
+        "dataset": {"name": "unit", "version": "v1", "root": str(root), "fingerprint": "c" * 64},
+        "split": "test",
+        "protocol": {"name": "correspondence", "images": "lr", "gt": "corresp_lr.txt",
+                     "estimator": {"name": "opencv-usac-magsac"}, "official": False,
+                     "thresholds_px": [5, 10, 15, 20]},
+        "hardware": {"cpu": "Test CPU", "cores": 2, "gpu": "NVIDIA H100", "device": "cuda"},
+        "metrics": metrics, "groups": {"drawing": {"pairs": len(keys), **metrics}},
+        "categories": {}, "counts": {"pairs_split": len(keys), "pairs_scored": len(keys), "failed": 0, "broken": 0},
+        "failures": [], "timing": {"pairs_per_s": 3.0},
+    }
+    (d / "results.json").write_text(json.dumps(res))
+    lines = ["pair,category,labels,status,n_gt,n_valid,match_time_s," + ",".join(metric_keys) + ",error"]
+    for p in keys:
+        lines.append(f"{p},{p.split('/')[0]},drawing,ok,10,10,0.1," + ",".join(repr(point_pck[p][k]) for k in metric_keys) + ",")
+    (d / "per_pair.csv").write_text("\n".join(lines) + "\n")
+    return d
