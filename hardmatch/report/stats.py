@@ -110,16 +110,53 @@ def _exact_bootstrap_means(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def bootstrap_means(x: np.ndarray, *, n_resamples: int = N_RESAMPLES, seed: int = SEED) -> np.ndarray:
-    """(n_resamples,) means of resamples of ``x`` drawn with replacement (Monte Carlo)."""
-    x = _as_1d(x, "bootstrap_means")
+    """Means of resamples drawn with replacement (Monte Carlo).
+
+    Args:
+        x: (n,) values, or (n, k) columns resampled together (the same pairs in every column).
+    Returns:
+        (n_resamples,) or (n_resamples, k) resample means. A column of an (n, k) input gets
+        exactly the means its own 1-D call gives (same seed, same draws).
+    """
+    x = np.asarray(x, dtype=np.float64)
     rng = np.random.Generator(np.random.PCG64(seed))
-    n = x.size
-    out = np.empty(n_resamples, dtype=np.float64)
+    n = x.shape[0]
+    out = np.empty((n_resamples,) + x.shape[1:], dtype=np.float64)
     chunk = max(1, 2_000_000 // max(n, 1))  # keep the index matrix near 16 MB
     for start in range(0, n_resamples, chunk):
         stop = min(n_resamples, start + chunk)
         idx = rng.integers(0, n, size=(stop - start, n))
-        out[start:stop] = x[idx].mean(axis=1)
+        if x.ndim == 1:
+            out[start:stop] = x[idx].mean(axis=1)
+        else:  # column by column, so each column sums in the same order as its 1-D call
+            for j in range(x.shape[1]):
+                out[start:stop, j] = x[:, j][idx].mean(axis=1)
+    return out
+
+
+def bootstrap_cis(columns, *, level: float = 0.95, n_resamples: int = N_RESAMPLES, seed: int = SEED,
+                  exact_limit: int = EXACT_LIMIT) -> list[Interval]:
+    """:func:`bootstrap_ci` of each column of an (n, k) array of per-pair scores, drawing the
+    resamples once for all columns (the intervals equal k separate calls, at about 1/k the cost)."""
+    _check_level(level)
+    X = np.asarray(columns, dtype=np.float64)
+    if X.ndim != 2:
+        raise ConfigError(f"bootstrap_cis: expected an (n, k) array, got shape {X.shape}")
+    if X.size and not np.all(np.isfinite(X)):
+        raise ConfigError("bootstrap_cis: per-pair scores must be finite (found NaN or inf)")
+    n, k = X.shape
+    if n == 0 or n_bootstrap_outcomes(n) <= exact_limit:
+        return [bootstrap_ci(X[:, j], level=level, exact_limit=exact_limit) for j in range(k)]
+    means = bootstrap_means(X, n_resamples=n_resamples, seed=seed)
+    q = [(1.0 - level) / 2.0, (1.0 + level) / 2.0]
+    out = []
+    for j in range(k):
+        m = float(X[:, j].mean())
+        if np.all(X[:, j] == X[0, j]):
+            out.append(Interval(m, m, m, level, True))
+            continue
+        lo, hi = np.quantile(means[:, j], q, method="inverted_cdf")
+        out.append(Interval(m, float(lo), float(hi), level, False))
     return out
 
 

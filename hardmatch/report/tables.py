@@ -12,6 +12,8 @@ import math
 from dataclasses import dataclass
 from typing import Sequence
 
+import numpy as np
+
 from ..errors import RunError
 from . import stats
 from .reference import Reported, reported_rows
@@ -96,6 +98,20 @@ def _common_scores(a: Run, b: Run, key: str):
     return va[ia], vb[ib]
 
 
+def _column_intervals(run: Run, columns: Sequence[str], kw: dict) -> dict[str, stats.Interval]:
+    """Intervals of every column; columns scored on the same pairs share one set of resamples."""
+    scored = {k: run.scored(k) for k in columns}
+    out: dict[str, stats.Interval] = {}
+    by_pairs: dict[tuple, list[str]] = {}
+    for k, (keys, _) in scored.items():
+        by_pairs.setdefault(tuple(keys), []).append(k)
+    for keys, ks in by_pairs.items():
+        mat = np.stack([scored[k][1] for k in ks], axis=1) if keys else np.zeros((0, len(ks)))
+        for k, iv in zip(ks, stats.bootstrap_cis(mat, **kw)):
+            out[k] = iv
+    return {k: out[k] for k in columns}
+
+
 def build_board(runs: Sequence[Run], *, level: float = 0.95, alpha: float = 0.05,
                 n_resamples: int = stats.N_RESAMPLES, seed: int = stats.SEED,
                 reference: bool = True) -> Board:
@@ -114,7 +130,7 @@ def build_board(runs: Sequence[Run], *, level: float = 0.95, alpha: float = 0.05
     kw = dict(level=level, n_resamples=n_resamples, seed=seed)
     rows = []
     for i, r in enumerate(ordered):
-        metrics = {k: stats.bootstrap_ci(r.scored(k)[1], **kw) for k in columns}
+        metrics = _column_intervals(r, columns, kw)
         groups = {}
         for g in group_names:
             _, vals = r.scored_in_group(group_metric, g)

@@ -127,3 +127,14 @@ def test_weighted_quantile_rule():
     assert stats.weighted_quantile(v, w, 0.25) == 1.0  # CDF(1) = .25 reaches q exactly
     assert stats.weighted_quantile(v, w, 0.26) == 2.0
     assert stats.weighted_quantile(v, w, 0.76) == 3.0
+
+
+def test_columns_share_resamples_and_equal_separate_calls():
+    rng = np.random.default_rng(4)
+    X = rng.uniform(0, 1, size=(60, 3))
+    X[:, 2] = 0.5  # a constant column
+    together = stats.bootstrap_cis(X, n_resamples=3000, seed=7)
+    separate = [stats.bootstrap_ci(X[:, j], n_resamples=3000, seed=7) for j in range(3)]
+    assert together == separate
+    small = np.array([[0, 1], [0, 0], [0, 0], [1, 0]], dtype=float)
+    assert [(iv.lo, iv.hi) for iv in stats.bootstrap_cis(small)] == [(0.0, 0.75), (0.0, 0.75)]
