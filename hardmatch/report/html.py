@@ -90,7 +90,7 @@ def _verdict_cell(t: stats.PairedTest | None, alpha: float) -> Cell:
         return Cell("", sort="")
     sig = t.significant(alpha)
     txt = f"{'significant' if sig else 'not significant'} ({fmt_p(t.p_value)}, Δ {100 * t.mean_diff:+.1f})"
-    return Cell(txt, sort=repr(t.p_value), cls="sig" if sig else "nsig")
+    return Cell(txt, sort=repr(t.p_value), cls="wrap sig" if sig else "wrap nsig")
 
 
 def board_section(board: Board, plot_dir: str, index: int) -> str:
@@ -106,7 +106,7 @@ def board_section(board: Board, plot_dir: str, index: int) -> str:
                        Cell(str(r.failures), sort=r.failures, cls="num"),
                        Cell(fmt_speed(r.pairs_per_s), sort="" if r.pairs_per_s is None else repr(r.pairs_per_s),
                             cls="num"),
-                       Cell(r.hardware), _verdict_cell(r.vs_next, board.alpha)])
+                       Cell(r.hardware, cls="wrap"), _verdict_cell(r.vs_next, board.alpha)])
     lvl = f"{round(100 * board.level)}%"
     parts = [f'<section class="board" id="board-{index}">',
              f"<h2>{esc(board.setting)}</h2>",

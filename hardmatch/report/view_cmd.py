@@ -169,6 +169,9 @@ def index_page(run: Run, infos: list[PageInfo]) -> str:
         ])
     m = run.metrics
     summary = ", ".join(f"{metric_title(k)} {pct(m[k])}" for k in run.metric_spec[1] if k in m)
+    cfg = run.results["method"].get("config") or {}
+    if cfg:
+        summary += " · config " + ", ".join(f"{k}={v}" for k, v in cfg.items())
     body = (f"<h1>{esc(run.display_name)}: pair by pair</h1>"
             f'<p class="muted">{esc(run.describe_setting())}<br>{esc(summary)} · run {esc(run.run_id)}</p>'
             '<p class="note">Sorted by difficulty for this method (lowest per-pair mAA@10px first). '
