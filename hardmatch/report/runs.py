@@ -168,6 +168,9 @@ def validate_results(res: Any, path: Path) -> dict:
         raise RunError(f"{path}: protocol.name is {pname!r}, expected one of {', '.join(PROTOCOLS)}")
     metrics = _need(res, "metrics", dict, "", path)
     _, columns, _ = METRICS[pname]
+    if not metrics and isinstance(res.get("counts"), dict) and res["counts"].get("pairs_scored") == 0:
+        raise RunError(f"{path}: no pair was scored in this run (counts: {json.dumps(res['counts'])}); "
+                       "there is nothing to rank")
     for k in columns:
         _finite(metrics.get(k), f"metrics[{k!r}]", path)
     if pname == "fundamental":

@@ -53,6 +53,7 @@ def test_good_run_loads(good: Path):
     (lambda r: r["metrics"].update(pck_curve=[0.1] * 3), "pck_curve has 3 values"),
     (lambda r: r["counts"].update(failed=True), "counts.'failed' should be int"),
     (lambda r: r["timing"].update(pairs_per_s=float("inf")), "timing.pairs_per_s"),
+    (lambda r: (r.update(metrics={}), r["counts"].update(pairs_scored=0)), "no pair was scored"),
 ])
 def test_broken_results_json(good: Path, edit, message):
     edit_json(good, edit)

@@ -92,6 +92,27 @@ def test_view_survives_missing_matches_and_images(real_runs, tmp_path: Path):
     assert "no cached matches in the run folder" in no_matches
 
 
+def test_view_escapes_strings_from_result_files(real_runs, tmp_path: Path, chromium):
+    hostile = '<img src=x onerror="alert(2)">'
+    run = copy_run(real_runs["sift1k"], tmp_path / "run", method__display_name="<script>alert(1)</script>")
+    csv_path = run / "per_pair.csv"
+    lines = csv_path.read_text().splitlines()
+    lines[1] = lines[1][: lines[1].rindex(",")] + ',"' + hostile.replace('"', '""') + '"'
+    csv_path.write_text("\n".join(lines) + "\n")
+    out = tmp_path / "view"
+    run_cli("view", str(run), "-o", str(out), check=True)
+    first_pair = lines[1].split(",")[0]
+    page = out / "pairs" / f"{first_pair.replace('/', '__')}.html"
+    text = page.read_text()
+    assert hostile not in text and "&lt;img src=x" in text
+    chromium.open(page)
+    assert chromium.problems() == []
+    assert chromium.eval("document.querySelectorAll('img').length") == 0
+    assert "<script>alert(1)</script>" in chromium.eval("document.body.textContent")
+    chromium.open(out / "index.html")
+    assert chromium.problems() == []
+
+
 def test_view_bad_inputs(real_runs, tmp_path: Path):
     p = run_cli("view", str(real_runs["sift"]), "-o", str(tmp_path / "v"), "--data", str(tmp_path / "nowhere"))
     assert p.returncode == 1 and "pass --data" in p.stderr
