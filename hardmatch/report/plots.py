@@ -11,6 +11,7 @@ no dates in the metadata).
 """
 from __future__ import annotations
 
+import io
 import math
 from pathlib import Path
 
@@ -32,13 +33,12 @@ def color(i: int) -> str:
 
 
 def _save(fig, out_dir: Path, name: str) -> list[Path]:
+    """Write ``name.png`` and ``name.svg`` atomically, with no date or tool version inside."""
     import matplotlib
 
     paths = []
     with matplotlib.rc_context({"svg.hashsalt": "hardmatch", "svg.fonttype": "path"}):
         for ext, meta in (("png", {"Software": None}), ("svg", {"Date": None, "Creator": None})):
-            import io
-
             buf = io.BytesIO()
             fig.savefig(buf, format=ext, dpi=150, metadata=meta, bbox_inches="tight")
             paths.append(atomic_write_bytes(out_dir / f"{name}.{ext}", buf.getvalue()))
