@@ -56,7 +56,8 @@ def main() -> int:
     rng = np.random.default_rng(0)
     x = rng.uniform(0, 0.9, 900)
     y = x + rng.normal(0.01, 0.05, 900)
-    out: dict = {"machine": {"cpu": platform.processor() or platform.machine(), "cores": os.cpu_count()}}
+    out: dict = {"machine": {"cpu": platform.processor() or platform.machine(), "cores": os.cpu_count(),
+                             "load_avg_1min_at_start": os.getloadavg()[0]}}
     out["bootstrap_ci_900_pairs_s"] = best_of(lambda: stats.bootstrap_ci(x))
     out["paired_test_900_pairs_s"] = best_of(lambda: stats.paired_test(x, y))
 
