@@ -1,0 +1,287 @@
+"""A polite client of the MediaWiki Action API (Wikimedia Commons) on ``requests``.
+
+- every call: ``action=query&format=json&formatversion=2&errorformat=plaintext&maxlag=N``;
+- one API request in flight at a time (a lock), gzip, connect/read timeouts;
+- a policy User-Agent built from the user's contact (refuses to run without one);
+- ``maxlag`` errors (HTTP 200 + error body) wait ``Retry-After``; HTTP 429/5xx wait
+  ``Retry-After`` or a capped exponential backoff with jitter; network errors, timeouts and
+  truncated JSON are retried the same way; 403 and fatal API codes raise at once;
+- :meth:`CommonsClient.query` implements the continuation protocol: the ``continue`` object is
+  merged verbatim, pages are merged by ``pageid``, and a batch is handed out (with the ``continue``
+  to resume after it) only at ``batchcomplete``.
+"""
+from __future__ import annotations
+
+import json
+import logging
+import random
+import re
+import threading
+import time
+from dataclasses import dataclass, field
+from typing import Any, Callable, Iterator, Mapping
+
+import requests
+
+from .. import __version__
+from ..errors import ConfigError, NetworkError
+
+log = logging.getLogger(__name__)
+
+DEFAULT_API = "https://commons.wikimedia.org/w/api.php"
+PROJECT_URL = "https://github.com/hardmatch/hardmatch-toolkit"
+RETRY_API_CODES = frozenset({"maxlag", "readonly", "ratelimited", "internal_api_error_DBQueryError",
+                             "internal_api_error_DBConnectionError", "internal_api_error_DBTransactionError"})
+RETRY_HTTP = frozenset({429, 500, 502, 503, 504})
+_EMAIL = re.compile(r"^[^@\s]+@[^@\s]+\.[^@\s]+$")
+_URL = re.compile(r"^https?://\S+\.\S+$")
+
+
+class ApiError(NetworkError):
+    """The API answered with an error that retrying will not fix (or retries ran out)."""
+
+    def __init__(self, code: str, text: str, url: str = ""):
+        self.code = code
+        self.text = text
+        super().__init__(f"MediaWiki API error {code}: {text}" + (f" ({url})" if url else ""))
+
+
+class UserAgentRejected(NetworkError):
+    """HTTP 403: the server refused our User-Agent (Wikimedia's User-Agent policy)."""
+
+
+def user_agent(contact: str) -> str:
+    """``HardMatchScraper/<version> (<project URL>; <contact>) python-requests/<version>``.
+
+    ``contact`` is an e-mail address or an http(s) URL of the person running the scrape; Wikimedia's
+    User-Agent policy requires a way to reach them, so anything else raises :class:`ConfigError`.
+    """
+    contact = (contact or "").strip()
+    if not contact or not (_EMAIL.match(contact) or _URL.match(contact)):
+        raise ConfigError(
+            f"--contact {contact!r} is not an e-mail address or http(s) URL; Wikimedia's User-Agent "
+            "policy (https://meta.wikimedia.org/wiki/User-Agent_policy) requires a way to reach you")
+    return f"HardMatchScraper/{__version__} ({PROJECT_URL}; {contact}) python-requests/{requests.__version__}"
+
+
+@dataclass(frozen=True, kw_only=True)
+class ClientConfig:
+    """Politeness and retry settings. Times in seconds."""
+
+    maxlag: int = 5
+    connect_timeout: float = 10.0
+    read_timeout: float = 60.0
+    max_attempts: int = 8          # per request, all causes together
+    backoff_base: float = 1.0      # first backoff; doubles each attempt
+    backoff_cap: float = 120.0     # longest single wait
+    retry_after_cap: float = 600.0  # longest wait a server may ask for
+    min_interval: float = 0.0      # least time between the starts of two API requests
+
+
+@dataclass
+class Batch:
+    """One complete batch of a query (everything up to a ``batchcomplete``).
+
+    ``pages``: fv2 page objects merged by ``pageid`` (first-seen order; ``imageinfo`` lists joined);
+    ``lists``: list-module results (``categorymembers`` ...) in server order;
+    ``resume``: the ``continue`` object to send to get the next batch (None: the query is done).
+    """
+
+    pages: list[dict] = field(default_factory=list)
+    lists: dict[str, list] = field(default_factory=dict)
+    resume: dict | None = None
+    requests: int = 0
+
+
+def backoff_delay(attempt: int, cfg: ClientConfig, rng: random.Random, retry_after: float | None) -> float:
+    """Seconds to wait before retry number ``attempt`` (0-based). ``Retry-After`` wins when given
+    (plus up to 10 % jitter, capped by ``retry_after_cap``); else ``base * 2**attempt`` capped,
+    with "equal jitter" (between half and all of it)."""
+    if retry_after is not None:
+        ra = min(max(retry_after, 0.0), cfg.retry_after_cap)
+        return ra + rng.uniform(0, 0.1 * ra)
+    d = min(cfg.backoff_cap, cfg.backoff_base * (2 ** attempt))
+    return d / 2 + rng.uniform(0, d / 2)
+
+
+def parse_retry_after(value: str | None) -> float | None:
+    """Seconds from a ``Retry-After`` header (delta-seconds only; dates are rare here -> None)."""
+    if value is None:
+        return None
+    try:
+        return max(0.0, float(value.strip()))
+    except ValueError:
+        return None
+
+
+class CommonsClient:
+    """The API client. ``sleep`` and ``rng`` are injectable so tests never really wait.
+
+    Args:
+        api_url: ``.../w/api.php``.
+        contact: e-mail or URL for the User-Agent (required).
+        config: :class:`ClientConfig`.
+    """
+
+    def __init__(self, api_url: str, contact: str, config: ClientConfig = ClientConfig(), *,
+                 sleep: Callable[[float], None] = time.sleep, clock: Callable[[], float] = time.monotonic,
+                 rng: random.Random | None = None):
+        self.api_url = api_url
+        self.user_agent = user_agent(contact)
+        self.config = config
+        self.sleep = sleep
+        self.clock = clock
+        self.rng = rng or random.Random()
+        self._lock = threading.Lock()
+        self._last_start = -1e18
+        self.session = new_session(self.user_agent)
+        self.stats = {"requests": 0, "retries": 0, "waited_s": 0.0}
+
+    def close(self) -> None:
+        self.session.close()
+
+    # -- one request -------------------------------------------------------------------------
+    def request(self, params: Mapping[str, Any]) -> dict:
+        """One API call (with retries). Returns the decoded JSON; raises :class:`ApiError`,
+        :class:`UserAgentRejected` or :class:`NetworkError`."""
+        p = {"action": "query", "format": "json", "formatversion": "2", "errorformat": "plaintext",
+             "maxlag": str(self.config.maxlag)}
+        p.update({k: str(v) for k, v in params.items()})
+        cfg = self.config
+        last = ""
+        for attempt in range(cfg.max_attempts):
+            retry_after: float | None = None
+            with self._lock:  # API requests strictly one at a time
+                wait = self._last_start + cfg.min_interval - self.clock()
+                if wait > 0:
+                    self.sleep(wait)
+                self._last_start = self.clock()
+                self.stats["requests"] += 1
+                try:
+                    r = self.session.get(self.api_url, params=p, timeout=(cfg.connect_timeout, cfg.read_timeout))
+                    status, headers, body = r.status_code, r.headers, r.content
+                except (requests.Timeout, requests.ConnectionError) as e:
+                    status, headers, body = None, {}, b""
+                    last = f"{type(e).__name__}: {e}"
+            if status is not None:
+                rid = headers.get("X-Request-Id", "")
+                if status == 403:
+                    raise UserAgentRejected(
+                        f"{self.api_url}: HTTP 403 (User-Agent {self.user_agent!r} refused): "
+                        f"{body[:200].decode('utf-8', 'replace')}")
+                if status in RETRY_HTTP:
+                    retry_after = parse_retry_after(headers.get("Retry-After"))
+                    last = f"HTTP {status}" + (f" (X-Request-Id {rid})" if rid else "")
+                    log.warning("%s: %s; retrying", self.api_url, last)
+                elif status >= 400:
+                    raise NetworkError(f"{self.api_url}: HTTP {status}: {body[:200].decode('utf-8', 'replace')}")
+                else:
+                    try:
+                        data = json.loads(body)
+                        if not isinstance(data, dict):
+                            raise ValueError("not a JSON object")
+                    except ValueError as e:
+                        last = f"bad JSON ({e})"
+                        log.warning("%s: %s; retrying", self.api_url, last)
+                    else:
+                        err = _api_error(data)
+                        if err is None:
+                            _log_warnings(data)
+                            return data
+                        code, text = err
+                        if code not in RETRY_API_CODES and not code.startswith("internal_api_error"):
+                            raise ApiError(code, text, self.api_url)
+                        retry_after = parse_retry_after(headers.get("Retry-After"))
+                        if code == "maxlag" and retry_after is None:
+                            retry_after = float(max(cfg.maxlag, 5))
+                        last = f"API error {code}: {text}"
+                        log.warning("%s: %s; retrying", self.api_url, last)
+            else:
+                log.warning("%s: %s; retrying", self.api_url, last)
+            if attempt + 1 < cfg.max_attempts:
+                d = backoff_delay(attempt, cfg, self.rng, retry_after)
+                self.stats["retries"] += 1
+                self.stats["waited_s"] += d
+                self.sleep(d)
+        raise NetworkError(f"{self.api_url}: giving up after {cfg.max_attempts} attempts; last: {last}")
+
+    # -- the continuation protocol -------------------------------------------------------------
+    def query(self, params: Mapping[str, Any], resume: Mapping[str, Any] | None = None,
+              max_subrequests: int = 200) -> Iterator[Batch]:
+        """Yield the complete batches of a query, following the continuation protocol.
+
+        ``resume``: a :attr:`Batch.resume` saved earlier (start after that batch). Inside a batch
+        (prop continuation, no ``batchcomplete``) the same pages come back: they are merged by
+        ``pageid`` and nothing is yielded until ``batchcomplete``.
+        """
+        cont: dict = dict(resume) if resume else {"continue": ""}
+        while True:
+            batch = Batch()
+            pages: dict[int, dict] = {}
+            order: list[Any] = []
+            for _ in range(max_subrequests):
+                data = self.request({**params, **cont})
+                batch.requests += 1
+                q = data.get("query") or {}
+                for page in q.get("pages") or []:
+                    _merge_page(pages, order, page)
+                for name, value in q.items():
+                    if name in ("pages", "normalized", "redirects") or not isinstance(value, list):
+                        continue
+                    batch.lists.setdefault(name, []).extend(value)
+                nxt = data.get("continue")
+                if data.get("batchcomplete") or nxt is None:
+                    break
+                cont = dict(nxt)
+            else:
+                raise ApiError("continuation", f"no batchcomplete after {max_subrequests} requests "
+                               f"for {dict(params)}", self.api_url)
+            batch.pages = [pages[k] for k in order]
+            batch.resume = dict(nxt) if nxt is not None else None
+            yield batch
+            if nxt is None:
+                return
+            cont = dict(nxt)
+
+
+def new_session(ua: str) -> requests.Session:
+    s = requests.Session()
+    s.headers["User-Agent"] = ua
+    s.headers["Accept-Encoding"] = "gzip, deflate"
+    return s
+
+
+def _merge_page(pages: dict, order: list, page: Mapping[str, Any]) -> None:
+    key = page.get("pageid")
+    if key is None:  # missing/invalid pages have no pageid: key them by title
+        key = ("title", page.get("title"))
+    if key not in pages:
+        pages[key] = dict(page)
+        order.append(key)
+        return
+    cur = pages[key]
+    for k, v in page.items():
+        if isinstance(v, list) and isinstance(cur.get(k), list):
+            cur[k] = cur[k] + v
+        elif k not in cur:
+            cur[k] = v
+
+
+def _api_error(data: Mapping[str, Any]) -> tuple[str, str] | None:
+    if isinstance(data.get("errors"), list) and data["errors"]:
+        e = data["errors"][0]
+        return str(e.get("code", "unknown")), str(e.get("text") or e.get("html") or e.get("key") or "")
+    if isinstance(data.get("error"), Mapping):
+        e = data["error"]
+        return str(e.get("code", "unknown")), str(e.get("info") or "")
+    return None
+
+
+def _log_warnings(data: Mapping[str, Any]) -> None:
+    w = data.get("warnings")
+    if isinstance(w, list):
+        for item in w:
+            log.warning("API warning (%s): %s", item.get("module"), item.get("text") or item.get("code"))
+    elif isinstance(w, Mapping):
+        for module, item in w.items():
+            log.warning("API warning (%s): %s", module, item)

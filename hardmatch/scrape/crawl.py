@@ -1,0 +1,304 @@
+"""The scrape pipeline: category BFS -> file listing -> imageinfo in batches of 50 -> filters and
+licence policy -> downloads -> manifest. Every step checkpoints into :class:`~.state.State`.
+
+Per root category, in the order of the categories file:
+
+1. breadth-first over subcategories (``generator=categorymembers&gcmtype=subcat&prop=categoryinfo``)
+   up to the root's depth, with a visited set (cycles are harmless), exclusion regexes and
+   hidden (maintenance) categories skipped, each with its reason kept;
+2. files of each visited category (``list=categorymembers&cmtype=file``), deduplicated by page id
+   across the whole scrape (the first root that lists a file owns it);
+3. imageinfo for 50 page ids at a time (``iiurlwidth`` = a standard step, filtered
+   ``extmetadata``), then raster / size / licence / SHA-1-duplicate filters and the root's budget;
+4. downloads of the kept files, at most 2 at a time.
+
+The order of every decision is the order of listing, so a resumed run decides exactly as an
+uninterrupted one.
+"""
+from __future__ import annotations
+
+import json
+import logging
+import re
+import time
+from concurrent.futures import ThreadPoolExecutor, as_completed
+from dataclasses import dataclass
+from datetime import datetime, timezone
+from pathlib import Path
+from typing import Any, Callable
+
+from ..atomic import atomic_write_json, atomic_write_text
+from .client import CommonsClient, UserAgentRejected
+from .config import RASTER_MIMES, RootCategory, ScrapeConfig
+from .download import BadImage, Downloader, Transient, clean_partial, local_relpath, safe_join
+from .extmeta import EXTMETADATA_KEYS
+from .licenses import decide
+from .manifest import build_record, write_attribution, write_manifest
+from .state import State
+
+log = logging.getLogger(__name__)
+
+IMAGEINFO_BATCH = 50  # the titles/pageids limit of anonymous clients, and TRANSFORM_LIMIT
+IIPROP = "timestamp|user|url|size|sha1|mime|mediatype|extmetadata"
+
+
+@dataclass(frozen=True)
+class ScrapeResult:
+    out_dir: Path
+    manifest: Path
+    attribution: Path
+    counts: dict[str, int]
+    resumed: bool
+    api_requests: int
+
+
+def is_excluded(title: str, patterns: tuple[str, ...]) -> str:
+    """The first exclusion pattern that ``title`` (without ``Category:``) matches, or ''."""
+    bare = title.split(":", 1)[1] if title.lower().startswith("category:") else title
+    for p in patterns:
+        if re.search(p, bare):
+            return p
+    return ""
+
+
+def file_filter(page: dict, cfg: ScrapeConfig) -> str:
+    """'' when the page passes the technical filters, else the reason it is rejected."""
+    if page.get("missing") or page.get("invalid"):
+        return "file page missing or invalid"
+    infos = page.get("imageinfo") or []
+    if not infos:
+        return "no imageinfo returned"
+    ii = infos[0]
+    if ii.get("filemissing"):
+        return "file missing on the server"
+    mime, mediatype = ii.get("mime", ""), ii.get("mediatype", "")
+    if mime not in RASTER_MIMES or mediatype not in ("BITMAP", ""):
+        return f"not a raster image ({mime or 'no mime'}, {mediatype or 'no mediatype'})"
+    if int(ii.get("pagecount", 1) or 1) > 1:
+        return f"multi-page file ({ii['pagecount']} pages)"
+    w, h = int(ii.get("width", 0) or 0), int(ii.get("height", 0) or 0)
+    if w < cfg.min_width or h < cfg.min_height:
+        return f"too small: {w} x {h} px (minimum {cfg.min_width} x {cfg.min_height})"
+    if ii.get("thumberror"):
+        return f"thumbnail error: {ii['thumberror']}"
+    if not ii.get("thumburl"):
+        return "no thumbnail URL"
+    if not re.fullmatch(r"[0-9a-f]{40}", str(ii.get("sha1", ""))):
+        return "no valid sha1"
+    return ""
+
+
+class Scraper:
+    """Runs (or resumes) a scrape into ``out_dir``."""
+
+    def __init__(self, cfg: ScrapeConfig, client: CommonsClient, out_dir: str | Path, *,
+                 manifest_format: str = "jsonl", downloader: Downloader | None = None,
+                 progress: Callable[[str], None] | None = None):
+        self.cfg = cfg
+        self.client = client
+        self.out = Path(out_dir)
+        self.fmt = manifest_format
+        self.downloader = downloader or Downloader(client.user_agent, max_bytes=cfg.max_bytes,
+                                                   max_pixels=cfg.max_pixels, max_mbps=cfg.max_mbps,
+                                                   config=client.config, sleep=client.sleep)
+        self.progress = progress or (lambda msg: log.info("%s", msg))
+        self.state = State(self.out / "state.sqlite")
+
+    def close(self) -> None:
+        self.state.close()
+        self.downloader.close()
+
+    # -- the whole run ------------------------------------------------------------------------
+    def run(self) -> ScrapeResult:
+        started = datetime.now(timezone.utc).isoformat(timespec="seconds")
+        t0 = time.monotonic()
+        resumed = self.state.check_fingerprint(self.cfg.fingerprint())
+        removed = clean_partial(self.out / "images")
+        if resumed:
+            self.progress(f"resuming the scrape in {self.out} ({removed} partial downloads removed)")
+        for root in self.cfg.categories:
+            self._crawl_root(root)
+            self._download_root(root)
+        return self._finish(started, time.monotonic() - t0, resumed)
+
+    # -- 1+2+3: categories, files, metadata ----------------------------------------------------
+    def _crawl_root(self, root: RootCategory) -> None:
+        st = self.state
+        with st.tx() as db:
+            st.add_category(db, root.title, root.api_title, 0, None, "subcats")
+        while st.count(root.title, ("kept", "downloaded", "failed")) < root.budget:
+            cat = st.next_category(root.title)
+            if cat is None:
+                break
+            if cat["status"] == "subcats":
+                self._list_subcats(root, cat)
+            else:
+                if not self._list_files(root, cat):
+                    break  # budget reached
+        self._process_metadata(root)  # files listed before a kill, if any remain
+
+    def _list_subcats(self, root: RootCategory, cat: Any) -> None:
+        st = self.state
+        if cat["depth"] >= root.depth:
+            with st.tx() as db:
+                db.execute("UPDATE categories SET status='files' WHERE id=?", (cat["id"],))
+            return
+        params = {"generator": "categorymembers", "gcmtitle": cat["title"], "gcmtype": "subcat",
+                  "gcmlimit": "max", "prop": "categoryinfo"}
+        resume = json.loads(cat["sub_resume"]) if cat["sub_resume"] else None
+        for batch in self.client.query(params, resume=resume):
+            with st.tx() as db:
+                for page in batch.pages:
+                    title = page.get("title", "")
+                    if page.get("ns") != 14 or not title:
+                        continue
+                    info = page.get("categoryinfo") or {}
+                    reason = "hidden category" if info.get("hidden") else ""
+                    pattern = is_excluded(title, root.exclude)
+                    if pattern:
+                        reason = f"excluded by pattern {pattern!r}"
+                    st.add_category(db, root.title, title, cat["depth"] + 1, cat["title"],
+                                    "excluded" if reason else "subcats", reason)
+                db.execute("UPDATE categories SET sub_resume=? WHERE id=?",
+                           (json.dumps(batch.resume) if batch.resume else None, cat["id"]))
+        with st.tx() as db:
+            db.execute("UPDATE categories SET status='files' WHERE id=?", (cat["id"],))
+
+    def _list_files(self, root: RootCategory, cat: Any) -> bool:
+        """List the files of ``cat`` batch by batch, processing metadata after each; False when
+        the root's budget is reached (the saved continuation stays for a later, larger budget)."""
+        st = self.state
+        params = {"list": "categorymembers", "cmtitle": cat["title"], "cmtype": "file",
+                  "cmprop": "ids|title", "cmlimit": "max"}
+        resume = json.loads(cat["file_resume"]) if cat["file_resume"] else None
+        for batch in self.client.query(params, resume=resume):
+            with st.tx() as db:
+                seq = st.next_seq(db)
+                for m in batch.lists.get("categorymembers", []):
+                    if m.get("ns") != 6 or "pageid" not in m:
+                        continue
+                    cur = db.execute("INSERT OR IGNORE INTO files (pageid, title, root, via, seq, status) "
+                                     "VALUES (?, ?, ?, ?, ?, 'listed')",
+                                     (int(m["pageid"]), m["title"], root.title, cat["title"], seq))
+                    seq += cur.rowcount
+                db.execute("UPDATE categories SET file_resume=? WHERE id=?",
+                           (json.dumps(batch.resume) if batch.resume else None, cat["id"]))
+                if batch.resume is None:
+                    db.execute("UPDATE categories SET status='done' WHERE id=?", (cat["id"],))
+            self._process_metadata(root)
+            if st.count(root.title, ("kept", "downloaded", "failed")) >= root.budget:
+                return False
+        return True
+
+    def _process_metadata(self, root: RootCategory) -> None:
+        st = self.state
+        while True:
+            rows = st.files_with_status(root.title, "listed", IMAGEINFO_BATCH)
+            if not rows:
+                return
+            params = {"pageids": "|".join(str(r["pageid"]) for r in rows), "prop": "imageinfo",
+                      "iiprop": IIPROP, "iiurlwidth": str(self.cfg.thumb_width),
+                      "iiextmetadatafilter": "|".join(EXTMETADATA_KEYS), "iiextmetadatalanguage": "en"}
+            pages: dict[int, dict] = {}
+            for batch in self.client.query(params):
+                for p in batch.pages:
+                    if "pageid" in p:
+                        pages[int(p["pageid"])] = p
+            allowed = frozenset(self.cfg.allowed_tiers)
+            with st.tx() as db:
+                kept = st.count(root.title, ("kept", "downloaded", "failed"))
+                for r in rows:
+                    page = pages.get(int(r["pageid"]), {"missing": True})
+                    reason = file_filter(page, self.cfg)
+                    if reason:
+                        st.set_file(db, r["pageid"], "rejected", reason)
+                        continue
+                    ii = page["imageinfo"][0]
+                    decision = decide(ii.get("extmetadata") or {}, allowed)
+                    if not decision.accepted:
+                        st.set_file(db, r["pageid"], "rejected", decision.reason, sha1=ii["sha1"])
+                        continue
+                    dup = st.kept_with_sha1(db, ii["sha1"])
+                    if dup is not None:
+                        st.set_file(db, r["pageid"], "rejected", f"duplicate of pageid {dup} (same sha1)")
+                        continue
+                    if kept >= root.budget:
+                        st.set_file(db, r["pageid"], "over_budget", f"budget of {root.budget} files reached")
+                        continue
+                    rec = build_record(page, category=root.title, group=root.group, decision=decision)
+                    rec["local_path"] = local_relpath(root.title, rec["pageid"], rec["title"], rec["thumb_url"])
+                    st.set_file(db, r["pageid"], "kept", sha1=ii["sha1"], record=rec)
+                    kept += 1
+
+    # -- 4: downloads ---------------------------------------------------------------------------
+    def _download_one(self, rec: dict) -> Any:
+        dest = safe_join(self.out, rec["local_path"])
+        same_as_original = rec["thumb_url"] == rec["original_url"]
+        return self.downloader.fetch(rec["thumb_url"], dest, sha1=rec["sha1"] if same_as_original else None)
+
+    def _download_root(self, root: RootCategory) -> None:
+        st = self.state
+        rows = st.files_with_status(root.title, "kept") + st.files_with_status(root.title, "failed")
+        if not rows:
+            return
+        self.progress(f"{root.title}: downloading {len(rows)} images")
+        with ThreadPoolExecutor(max_workers=self.cfg.download_workers) as pool:
+            futs = {pool.submit(self._download_one, json.loads(r["record"])): r for r in rows}
+            try:
+                for fut in as_completed(futs):
+                    row = futs[fut]
+                    rec = json.loads(row["record"])
+                    try:
+                        got = fut.result()
+                    except BadImage as e:
+                        with st.tx() as db:
+                            st.set_file(db, row["pageid"], "rejected", f"download: {e}")
+                        continue
+                    except Transient as e:
+                        with st.tx() as db:
+                            st.set_file(db, row["pageid"], "failed", str(e))
+                        continue
+                    rec.update(local_sha256=got.sha256, local_width=got.width, local_height=got.height)
+                    with st.tx() as db:
+                        st.set_file(db, row["pageid"], "downloaded", record=rec)
+            except UserAgentRejected:
+                for f in futs:
+                    f.cancel()
+                raise
+
+    # -- outputs ----------------------------------------------------------------------------
+    def _finish(self, started: str, seconds: float, resumed: bool) -> ScrapeResult:
+        st = self.state
+        order = {c.title: i for i, c in enumerate(self.cfg.categories)}
+        rows = st.all_files()
+        rows.sort(key=lambda r: (order.get(r["root"], len(order)), r["seq"]))
+        kept = [json.loads(r["record"]) for r in rows if r["status"] == "downloaded"]
+        manifest = write_manifest(kept, self.out, self.fmt)
+        attribution = write_attribution(kept, self.out / "ATTRIBUTION.csv")
+        rejected = [{"category": r["root"], "title": r["title"], "pageid": r["pageid"], "status": r["status"],
+                     "reason": r["reason"]} for r in rows if r["status"] not in ("downloaded",)]
+        atomic_write_text(self.out / "rejected.jsonl",
+                          "".join(json.dumps(x, ensure_ascii=False) + "\n" for x in rejected))
+        atomic_write_text(self.out / "categories.jsonl",
+                          "".join(json.dumps(c, ensure_ascii=False) + "\n" for c in st.categories()))
+        counts = st.status_counts()
+        atomic_write_json(self.out / "run.json", {
+            "started": started, "finished": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+            "seconds": round(seconds, 3), "resumed": resumed, "api": self.client.api_url,
+            "user_agent": self.client.user_agent, "config_fingerprint": self.cfg.fingerprint(),
+            "thumb_width": self.cfg.thumb_width, "allowed_tiers": list(self.cfg.allowed_tiers),
+            "counts": counts, "api_requests_this_run": self.client.stats["requests"],
+            "modifications": f"thumbnails at {self.cfg.thumb_width} px wide made by Wikimedia "
+                             "(originals where smaller); no other changes",
+        })
+        return ScrapeResult(self.out, manifest, attribution, counts, resumed, self.client.stats["requests"])
+
+
+def run_scrape(cfg: ScrapeConfig, client: CommonsClient, out_dir: str | Path, **kw: Any) -> ScrapeResult:
+    """Run (or resume) a scrape; see :class:`Scraper`."""
+    s = Scraper(cfg, client, out_dir, **kw)
+    try:
+        return s.run()
+    finally:
+        s.close()
+
