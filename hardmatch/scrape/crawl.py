@@ -153,10 +153,9 @@ class Scraper:
                     if page.get("ns") != 14 or not title:
                         continue
                     info = page.get("categoryinfo") or {}
-                    reason = "hidden category" if info.get("hidden") else ""
                     pattern = is_excluded(title, root.exclude)
-                    if pattern:
-                        reason = f"excluded by pattern {pattern!r}"
+                    reason = ("hidden category" if info.get("hidden") else
+                              f"excluded by pattern {pattern!r}" if pattern else "")
                     st.add_category(db, root.title, title, cat["depth"] + 1, cat["title"],
                                     "excluded" if reason else "subcats", reason)
                 db.execute("UPDATE categories SET sub_resume=? WHERE id=?",
