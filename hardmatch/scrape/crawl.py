@@ -117,8 +117,11 @@ class Scraper:
         if resumed:
             self.progress(f"resuming the scrape in {self.out} ({removed} partial downloads removed)")
         for root in self.cfg.categories:
-            self._crawl_root(root)
-            self._download_root(root)
+            while True:
+                self._crawl_root(root)
+                self._download_root(root)
+                if not self._refill(root):
+                    break
         return self._finish(started, time.monotonic() - t0, resumed)
 
     # -- 1+2+3: categories, files, metadata ----------------------------------------------------
@@ -135,7 +138,7 @@ class Scraper:
             else:
                 if not self._list_files(root, cat):
                     break  # budget reached
-        self._process_metadata(root)  # files listed before a kill, if any remain
+        self._process_metadata(root)  # the last, partial batch
 
     def _list_subcats(self, root: RootCategory, cat: Any) -> None:
         st = self.state
@@ -184,16 +187,18 @@ class Scraper:
                            (json.dumps(batch.resume) if batch.resume else None, cat["id"]))
                 if batch.resume is None:
                     db.execute("UPDATE categories SET status='done' WHERE id=?", (cat["id"],))
-            self._process_metadata(root)
+            self._process_metadata(root, full_batches_only=True)
             if st.count(root.title, ("kept", "downloaded", "failed")) >= root.budget:
                 return False
         return True
 
-    def _process_metadata(self, root: RootCategory) -> None:
+    def _process_metadata(self, root: RootCategory, full_batches_only: bool = False) -> None:
+        """Fetch imageinfo for the root's listed files, 50 at a time, in listing order, and decide.
+        ``full_batches_only``: leave a last batch of fewer than 50 for later (fewer requests)."""
         st = self.state
         while True:
             rows = st.files_with_status(root.title, "listed", IMAGEINFO_BATCH)
-            if not rows:
+            if not rows or (full_batches_only and len(rows) < IMAGEINFO_BATCH):
                 return
             params = {"pageids": "|".join(str(r["pageid"]) for r in rows), "prop": "imageinfo",
                       "iiprop": IIPROP, "iiurlwidth": str(self.cfg.thumb_width),
@@ -228,6 +233,17 @@ class Scraper:
                     rec["local_path"] = local_relpath(root.title, rec["pageid"], rec["title"], rec["thumb_url"])
                     st.set_file(db, r["pageid"], "kept", sha1=ii["sha1"], record=rec)
                     kept += 1
+
+    def _refill(self, root: RootCategory) -> bool:
+        """Downloads that turned out bad leave the root under its budget: give the files set
+        aside as over budget another turn (in listing order). True when there is more to do."""
+        st = self.state
+        if st.count(root.title, ("kept", "downloaded", "failed")) >= root.budget:
+            return False
+        with st.tx() as db:
+            n = db.execute("UPDATE files SET status='listed', reason='' WHERE root=? AND status='over_budget'",
+                           (root.title,)).rowcount
+        return n > 0 or st.next_category(root.title) is not None
 
     # -- 4: downloads ---------------------------------------------------------------------------
     def _download_one(self, rec: dict) -> Any:
