@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 from PIL import Image
 
-from conftest import CONTACT, scrape_args
+from scrape_helpers import CONTACT, scrape_args
 from fakewiki import THUMB_STEPS
 from hardmatch.scrape.manifest import MANIFEST_FIELDS, read_manifest
 
