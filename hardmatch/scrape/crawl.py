@@ -297,12 +297,17 @@ class Scraper:
         atomic_write_text(self.out / "categories.jsonl",
                           "".join(json.dumps(c, ensure_ascii=False) + "\n" for c in st.categories()))
         counts = st.status_counts()
+        listed = {r["root"] for r in rows}
+        empty = [c.title for c in self.cfg.categories if c.title not in listed]
+        for t in empty:
+            log.warning("category %r listed no files: misspelt, renamed or empty? "
+                        "See https://commons.wikimedia.org/wiki/Category:%s", t, t.replace(" ", "_"))
         atomic_write_json(self.out / "run.json", {
             "started": started, "finished": datetime.now(timezone.utc).isoformat(timespec="seconds"),
             "seconds": round(seconds, 3), "resumed": resumed, "api": self.client.api_url,
             "user_agent": self.client.user_agent, "config_fingerprint": self.cfg.fingerprint(),
             "thumb_width": self.cfg.thumb_width, "allowed_tiers": list(self.cfg.allowed_tiers),
-            "counts": counts, "api_requests_this_run": self.client.stats["requests"],
+            "counts": counts, "empty_categories": empty, "api_requests_this_run": self.client.stats["requests"],
             "modifications": f"thumbnails at {self.cfg.thumb_width} px wide made by Wikimedia "
                              "(originals where smaller); no other changes",
         })

@@ -118,3 +118,24 @@ group = "doppelganger"
 def write_categories(path: Path, text: str = CATEGORIES_TOML) -> Path:
     path.write_text(text, encoding="utf-8")
     return path
+
+
+def world_from_categories(roots, files_per_category: int = 3) -> World:
+    """A world holding every configured root category (as ``load_categories`` gives them), each
+    with a photo subcategory, an excluded "in art" subcategory and a few licensed files."""
+    w = World()
+    lics = [CC_BY, PD, CC0, CC_BY_SA]
+    for i, r in enumerate(roots):
+        cat = "Category:" + r.title
+        w.category(cat)
+        sub = f"Category:{r.title} - views"
+        w.link(cat, sub)
+        w.link(cat, f"Category:{r.title} in art")
+        w.add_file(f"Category:{r.title} in art", f"{r.title} painting.jpg", 800, 600, ext={**PD})
+        for j in range(files_per_category):
+            where = sub if j == 0 else cat
+            w.add_file(where, f"{r.title} {j}.jpg", 800, 600 + j,
+                       ext={**lics[(i + j) % 4], "Artist": f"Photographer {i}",
+                            "DateTimeOriginal": f"{1900 + (7 * i + j) % 125}-06-01",
+                            "GPSLatitude": str((i * 37) % 170 - 85), "GPSLongitude": str((i * 71) % 360 - 180)})
+    return w
