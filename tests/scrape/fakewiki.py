@@ -90,7 +90,7 @@ def sortkey(title: str) -> str:
 
 # ---- deterministic images ------------------------------------------------------------------
 
-@lru_cache(maxsize=512)
+@lru_cache(maxsize=8192)
 def render(seed: int, w: int, h: int, fmt: str) -> bytes:
     """A smooth random image of w x h px (so that it compresses like a photo)."""
     from PIL import Image
@@ -216,7 +216,7 @@ class FakeCommons:
         self.inflight = {"api": 0, "media": 0}
         self.peak = {"api": 0, "media": 0}
         handler = type("Handler", (_Handler,), {"fake": self})
-        self.httpd = ThreadingHTTPServer(("127.0.0.1", 0), handler)
+        self.httpd = _Server(("127.0.0.1", 0), handler)
         self.httpd.daemon_threads = True
         self.port = self.httpd.server_address[1]
         self.base = f"http://127.0.0.1:{self.port}"
@@ -268,6 +268,15 @@ class FakeCommons:
         name = quote(f.name, safe="")
         suffix = ".png" if f.mime == "image/svg+xml" else (".jpg" if f.mime == "image/tiff" else "")
         return f"{self.base}/wikipedia/commons/thumb/{md5[0]}/{md5[:2]}/{name}/{step}px-{name}{suffix}"
+
+
+class _Server(ThreadingHTTPServer):
+    def handle_error(self, request: Any, client_address: Any) -> None:
+        import sys
+
+        if isinstance(sys.exc_info()[1], ConnectionError):  # a client killed mid-request
+            return
+        super().handle_error(request, client_address)
 
 
 class _Handler(BaseHTTPRequestHandler):
