@@ -229,7 +229,12 @@ class Scraper:
                     if kept >= root.budget:
                         st.set_file(db, r["pageid"], "over_budget", f"budget of {root.budget} files reached")
                         continue
-                    rec = build_record(page, category=root.title, group=root.group, decision=decision)
+                    try:
+                        rec = build_record(page, category=root.title, group=root.group, decision=decision)
+                    except (KeyError, TypeError, ValueError, IndexError) as e:  # one odd page, not the run
+                        log.warning("%s: malformed imageinfo (%r); rejected", r["title"], e)
+                        st.set_file(db, r["pageid"], "rejected", f"malformed imageinfo: {e!r}")
+                        continue
                     rec["local_path"] = local_relpath(root.title, rec["pageid"], rec["title"], rec["thumb_url"])
                     st.set_file(db, r["pageid"], "kept", sha1=ii["sha1"], record=rec)
                     kept += 1
@@ -256,13 +261,17 @@ class Scraper:
         rows = st.files_with_status(root.title, "kept") + st.files_with_status(root.title, "failed")
         if not rows:
             return
+        from tqdm import tqdm
+
         self.progress(f"{root.title}: downloading {len(rows)} images")
-        with ThreadPoolExecutor(max_workers=self.cfg.download_workers) as pool:
+        bar = tqdm(total=len(rows), desc=root.title[:30], unit="img", disable=None, leave=False)
+        with bar, ThreadPoolExecutor(max_workers=self.cfg.download_workers) as pool:
             futs = {pool.submit(self._download_one, json.loads(r["record"])): r for r in rows}
             try:
                 for fut in as_completed(futs):
                     row = futs[fut]
                     rec = json.loads(row["record"])
+                    bar.update(1)
                     try:
                         got = fut.result()
                     except BadImage as e:

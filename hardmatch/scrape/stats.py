@@ -71,12 +71,7 @@ def plot_capture_years(records: Sequence[Mapping[str, Any]], path: str | Path) -
     ax.set_ylabel("images")
     ax.set_title(f"Capture years: {len(years)} of {len(records)} images dated")
     ax.grid(axis="y", alpha=0.3)
-    fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path)
-    plt.close(fig)
-    return path
+    return _save(fig, path)
 
 
 def plot_geo(records: Sequence[Mapping[str, Any]], path: str | Path) -> Path:
@@ -113,12 +108,22 @@ def plot_geo(records: Sequence[Mapping[str, Any]], path: str | Path) -> Path:
     ax.set_xlabel("longitude (deg)")
     ax.set_ylabel("latitude (deg)")
     ax.set_title(f"Camera locations: {len(pts)} of {len(records)} images have GPS")
+    return _save(fig, path)
+
+
+def _save(fig: Any, path: str | Path) -> Path:
+    """Write a figure as PNG atomically and close it."""
+    import io
+
+    import matplotlib.pyplot as plt
+
+    from ..atomic import atomic_write_bytes
+
     fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path)
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png")
     plt.close(fig)
-    return path
+    return atomic_write_bytes(Path(path), buf.getvalue())
 
 
 def format_stats(s: Mapping[str, Any]) -> str:

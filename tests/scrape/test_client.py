@@ -83,15 +83,19 @@ def test_list_continuation_merges_continue_verbatim(fake, world, fake_sleep):
     assert batches[-1].resume is None
 
 
+def generator_imageinfo(fake, world, sleep, *, transform_limit, gcmlimit, iiprop):
+    """All batches of generator=categorymembers + prop=imageinfo over Category:Moon."""
+    world.transform_limit = transform_limit
+    world.list_max = 500
+    params = {"generator": "categorymembers", "gcmtitle": "Category:Moon", "gcmtype": "file",
+              "gcmlimit": str(gcmlimit), "prop": "imageinfo", "iiprop": iiprop, "iiurlwidth": "330"}
+    return list(client(fake, sleep).query(params))
+
+
 def test_generator_prop_continuation_resends_the_same_batch(fake, world, fake_sleep):
     """gcmlimit 60 with iiurlwidth > TRANSFORM_LIMIT 50: imageinfo continues, the same 60 pages
     come back (done ones without imageinfo); one batch is yielded only at batchcomplete."""
-    world.transform_limit = 50
-    world.list_max = 500
-    c = client(fake, fake_sleep)
-    params = {"generator": "categorymembers", "gcmtitle": "Category:Moon", "gcmtype": "file", "gcmlimit": "60",
-              "prop": "imageinfo", "iiprop": "url|sha1|size", "iiurlwidth": "330"}
-    batches = list(c.query(params))
+    batches = generator_imageinfo(fake, world, fake_sleep, transform_limit=50, gcmlimit=60, iiprop="url|sha1|size")
     calls = fake.api_calls()
     assert "iicontinue" not in calls[0]["params"] and calls[1]["params"]["iicontinue"]
     assert calls[1]["params"]["continue"] == "||"  # first request: no generator continuation yet
@@ -106,12 +110,7 @@ def test_generator_prop_continuation_resends_the_same_batch(fake, world, fake_sl
 
 
 def test_prop_continuation_inside_a_later_generator_batch(fake, world, fake_sleep):
-    world.transform_limit = 5
-    world.list_max = 500
-    c = client(fake, fake_sleep)
-    params = {"generator": "categorymembers", "gcmtitle": "Category:Moon", "gcmtype": "file", "gcmlimit": "12",
-              "prop": "imageinfo", "iiprop": "url", "iiurlwidth": "330"}
-    batches = list(c.query(params))
+    batches = generator_imageinfo(fake, world, fake_sleep, transform_limit=5, gcmlimit=12, iiprop="url")
     assert [b.requests for b in batches][:5] == [3, 3, 3, 3, 3]
     later = [e["params"] for e in fake.api_calls() if "iicontinue" in e["params"] and "gcmcontinue" in e["params"]]
     assert later and all(p["continue"] == "gcmcontinue||" for p in later)
