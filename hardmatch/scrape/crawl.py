@@ -28,7 +28,7 @@ from pathlib import Path
 from typing import Any, Callable
 
 from ..atomic import atomic_write_json, atomic_write_text
-from .client import CommonsClient, UserAgentRejected
+from .client import ApiError, CommonsClient, UserAgentRejected
 from .config import RASTER_MIMES, RootCategory, ScrapeConfig
 from .download import BadImage, Downloader, Transient, clean_partial, local_relpath, safe_join
 from .extmeta import EXTMETADATA_KEYS
@@ -133,11 +133,15 @@ class Scraper:
             cat = st.next_category(root.title)
             if cat is None:
                 break
-            if cat["status"] == "subcats":
-                self._list_subcats(root, cat)
-            else:
-                if not self._list_files(root, cat):
+            try:
+                if cat["status"] == "subcats":
+                    self._list_subcats(root, cat)
+                elif not self._list_files(root, cat):
                     break  # budget reached
+            except ApiError as e:  # a bad category is recorded and skipped, not the end of the run
+                log.warning("%s: %s; skipped", cat["title"], e)
+                with st.tx() as db:
+                    db.execute("UPDATE categories SET status='failed', reason=? WHERE id=?", (str(e), cat["id"]))
         self._process_metadata(root)  # the last, partial batch
 
     def _list_subcats(self, root: RootCategory, cat: Any) -> None:
@@ -306,6 +310,7 @@ class Scraper:
         atomic_write_text(self.out / "categories.jsonl",
                           "".join(json.dumps(c, ensure_ascii=False) + "\n" for c in st.categories()))
         counts = st.status_counts()
+        failed_cats = [c for c in st.categories() if c["status"] == "failed"]
         listed = {r["root"] for r in rows}
         empty = [c.title for c in self.cfg.categories if c.title not in listed]
         for t in empty:
@@ -316,7 +321,8 @@ class Scraper:
             "seconds": round(seconds, 3), "resumed": resumed, "api": self.client.api_url,
             "user_agent": self.client.user_agent, "config_fingerprint": self.cfg.fingerprint(),
             "thumb_width": self.cfg.thumb_width, "allowed_tiers": list(self.cfg.allowed_tiers),
-            "counts": counts, "empty_categories": empty, "api_requests_this_run": self.client.stats["requests"],
+            "counts": counts, "empty_categories": empty,
+            "failed_categories": [{"title": c["title"], "reason": c["reason"]} for c in failed_cats], "api_requests_this_run": self.client.stats["requests"],
             "modifications": f"thumbnails at {self.cfg.thumb_width} px wide made by Wikimedia "
                              "(originals where smaller); no other changes",
         })

@@ -7,6 +7,9 @@ at any instant resumes where it stopped, repeats no finished work and loses noth
 File statuses: ``listed`` -> ``kept`` | ``rejected`` | ``over_budget``; ``kept`` -> ``downloaded`` |
 ``failed`` (retried by the next run). Category statuses: ``subcats`` (listing subcategories),
 ``files`` (listing files), ``done``, ``excluded``.
+
+The database runs in WAL mode with ``synchronous=NORMAL``: a killed process loses no committed
+transaction; a power cut may lose the last few, which the next run simply does again.
 """
 from __future__ import annotations
 
@@ -45,7 +48,7 @@ class State:
         try:
             self.db = sqlite3.connect(self.path, isolation_level=None)
             self.db.execute("PRAGMA journal_mode=WAL")
-            self.db.execute("PRAGMA synchronous=FULL")
+            self.db.execute("PRAGMA synchronous=NORMAL")
             self.db.executescript(SCHEMA)
         except sqlite3.DatabaseError as e:
             raise RunError(f"{self.path}: not a usable scrape state database ({e})") from None

@@ -198,7 +198,7 @@ class World:
     # -- faults ------------------------------------------------------------------------------
     def add_fault(self, action: str, *, kind: str = "api", times: int = 1, retry_after: str | None = None,
                   delay: float = 0.0, when: Callable[[dict, str], bool] | None = None) -> dict:
-        """``action``: maxlag | 429 | 503 | dberror | truncated | slow | reset. The first ``times``
+        """``action``: maxlag | 429 | 503 | dberror | error:<code> | truncated | slow | reset. The first ``times``
         requests of ``kind`` (api | media) for which ``when(params, path)`` holds get it."""
         rule = {"action": action, "kind": kind, "left": times, "retry_after": retry_after,
                 "delay": delay, "when": when, "hits": 0}
@@ -374,6 +374,9 @@ class _Handler(BaseHTTPRequestHandler):
         if a == "dberror":
             self._error("internal_api_error_DBQueryError", "[abc] Caught exception of type Wikimedia\\Rdbms\\DBQueryError")
             return "dberror"
+        if a.startswith("error:"):  # any API error code, e.g. "error:invalidcategory"
+            self._error(a[len("error:"):], f"Injected API error {a[len('error:'):]}.")
+            return a
         if a == "truncated":
             body = b'{"batchcomplete": true, "query": {"pages": [{"pageid": 1, "ti'
             self._send(200, body, "application/json; charset=utf-8")

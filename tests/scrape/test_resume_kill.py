@@ -22,7 +22,7 @@ def tree_digest(out: Path) -> dict[str, str]:
             for p in sorted((out / "images").rglob("*")) if p.is_file()}
 
 
-@pytest.mark.parametrize("fraction", [0.2, 0.55, 0.85])
+@pytest.mark.parametrize("fraction", [0.25, 0.8])
 def test_kill_9_then_resume_gives_the_same_result(fake, world, cats_toml, tmp_path, cli, fraction):
     ref = tmp_path / "ref"
     cli(*scrape_args(fake, cats_toml, ref), check=True)

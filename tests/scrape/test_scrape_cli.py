@@ -197,3 +197,15 @@ def test_download_faults_do_not_abort_the_run(fake, world, cats_toml, tmp_path, 
     world.faults.clear()
     cli(*scrape_args(fake, cats_toml, out, "--max-attempts", "2"), check=True)
     assert "File:Moon 001.jpg" in by_title(read_manifest(out / "manifest.jsonl"))
+
+
+def test_a_failing_category_is_recorded_and_skipped(fake, world, cats_toml, tmp_path, cli):
+    world.add_fault("error:invalidcategory", times=100, when=lambda params, path: params.get("cmtitle") == "Category:Moon")
+    out = tmp_path / "e"
+    cli(*scrape_args(fake, cats_toml, out), check=True)
+    run = json.loads((out / "run.json").read_text())
+    assert run["failed_categories"] == [{"title": "Category:Moon",
+                                         "reason": "MediaWiki API error invalidcategory: Injected API error "
+                                                   f"invalidcategory. ({fake.api_url})"}]
+    cats = {r["category"] for r in read_manifest(out / "manifest.jsonl")}
+    assert cats == {"Arco degli Argentari", "Edge cases"}
