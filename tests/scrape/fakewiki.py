@@ -634,7 +634,7 @@ class _Handler(BaseHTTPRequestHandler):
                         ii.update(thumburl=fake.thumb_url(f, step), thumbwidth=width,
                                   thumbheight=max(1, round(f.height * width / f.width)))
                 ii["url"] = fake.file_url(f)
-                ii["descriptionurl"] = "https://commons.wikimedia.org/wiki/" + quote(f.name)
+                ii["descriptionurl"] = "https://commons.wikimedia.org/wiki/File:" + quote(f.name)
                 ii["descriptionshorturl"] = f"https://commons.wikimedia.org/w/index.php?curid={f.pageid}"
             if "mime" in props:
                 ii["mime"] = f.mime
