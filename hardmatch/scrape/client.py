@@ -76,6 +76,7 @@ class ClientConfig:
     backoff_cap: float = 120.0     # longest single wait
     retry_after_cap: float = 600.0  # longest wait a server may ask for
     min_interval: float = 0.0      # least time between the starts of two API requests
+    max_lag_waits: int = 120       # maxlag answers waited out (Retry-After each) before they count as failures
 
 
 @dataclass
@@ -149,8 +150,10 @@ class CommonsClient:
         p.update({k: str(v) for k, v in params.items()})
         cfg = self.config
         last = ""
-        for attempt in range(cfg.max_attempts):
+        attempt = lag_waits = 0
+        while attempt < cfg.max_attempts:
             retry_after: float | None = None
+            lagged = False
             with self._lock:  # API requests strictly one at a time
                 wait = self._last_start + cfg.min_interval - self.clock()
                 if wait > 0:
@@ -192,14 +195,21 @@ class CommonsClient:
                         if code not in RETRY_API_CODES and not code.startswith("internal_api_error"):
                             raise ApiError(code, text, self.api_url)
                         retry_after = parse_retry_after(headers.get("Retry-After"))
-                        if code == "maxlag" and retry_after is None:
-                            retry_after = float(max(cfg.maxlag, 5))
+                        if code == "maxlag":
+                            # Replication lag is the servers' state, not our fault: wait as long
+                            # as it lasts (up to max_lag_waits), without using up attempts.
+                            lagged = lag_waits < cfg.max_lag_waits
+                            lag_waits += 1
+                            if retry_after is None:
+                                retry_after = float(max(cfg.maxlag, 5))
                         last = f"API error {code}: {text}"
                         log.warning("%s: %s; retrying", self.api_url, last)
             else:
                 log.warning("%s: %s; retrying", self.api_url, last)
-            if attempt + 1 < cfg.max_attempts:
-                d = backoff_delay(attempt, cfg, self.rng, retry_after)
+            if not lagged:
+                attempt += 1
+            if attempt < cfg.max_attempts:
+                d = backoff_delay(max(attempt - 1, 0), cfg, self.rng, retry_after)
                 self.stats["retries"] += 1
                 self.stats["waited_s"] += d
                 self.sleep(d)

@@ -83,7 +83,7 @@ def plot_geo(records: Sequence[Mapping[str, Any]], path: str | Path) -> Path:
     import matplotlib.pyplot as plt
 
     pts = [(r["gps"]["lon"], r["gps"]["lat"], r["group"]) for r in records if r.get("gps")]
-    fig, ax = plt.subplots(figsize=(9, 4.8), dpi=120)
+    fig, ax = plt.subplots(figsize=(10, 4.8), dpi=120)
     if len(pts) > 5000:
         hb = ax.hexbin([p[0] for p in pts], [p[1] for p in pts], gridsize=90, bins="log",
                        extent=(-180, 180, -90, 90), cmap="viridis", mincnt=1)
@@ -96,7 +96,8 @@ def plot_geo(records: Sequence[Mapping[str, Any]], path: str | Path) -> Path:
                 ax.scatter([p[0] for p in sel], [p[1] for p in sel], s=10, alpha=0.7, color=cmap(i),
                            label=f"{g} ({len(sel)})", edgecolors="none")
         if pts:
-            ax.legend(loc="lower left", fontsize=7, markerscale=1.5, framealpha=0.8)
+            ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=7, markerscale=1.5,
+                      title="group", title_fontsize=8)
     ax.set_xlim(-180, 180)
     ax.set_ylim(-90, 90)
     ax.set_aspect("equal")

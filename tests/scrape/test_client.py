@@ -146,11 +146,14 @@ def test_maxlag_waits_retry_after(fake, world, fake_sleep):
 
 
 def test_real_lag_above_maxlag(fake, world, fake_sleep):
+    """Lag is waited out (Retry-After = max(maxlag, 5)) for max_lag_waits answers without using up
+    attempts; only then does each further maxlag count as a failed attempt."""
     world.lag = 9.0
-    c = client(fake, fake_sleep, max_attempts=3)
+    c = client(fake, fake_sleep, max_attempts=3, max_lag_waits=4)
     with pytest.raises(NetworkError, match="maxlag"):
         c.request(members_params())
-    assert len(fake_sleep.calls) == 2 and all(s >= 5 for s in fake_sleep.calls)  # Retry-After max(maxlag, 5)
+    assert len(fake.api_calls()) == 4 + 3
+    assert len(fake_sleep.calls) == 6 and all(s >= 5 for s in fake_sleep.calls)
 
 
 def test_429_with_retry_after(fake, world, fake_sleep):

@@ -68,3 +68,13 @@ def test_stats_names_the_bad_line(tmp_path, cli):
     assert p.returncode == 1 and "broken.jsonl:1:" in p.stderr and "not valid JSON" in p.stderr
     p = cli("stats", str(tmp_path / "nope.jsonl"))
     assert p.returncode == 1 and "nope.jsonl" in p.stderr and "not found" in p.stderr
+
+
+def test_geo_density_for_many_points(tmp_path):
+    from hardmatch.scrape.stats import plot_geo
+
+    recs = [record(i, "C", "nature", gps={"lat": (i * 7) % 180 - 90, "lon": (i * 13) % 360 - 180, "source": "x"})
+            for i in range(6000)]
+    p = plot_geo(recs, tmp_path / "geo.png")
+    with Image.open(p) as im:
+        assert im.format == "PNG"
