@@ -56,8 +56,11 @@ def _setup_logging(verbose: int, quiet: bool) -> None:
 def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     parser = build_parser()
-    # Parse the command name first, then let its module add its own arguments.
-    pre, _ = parser.parse_known_args(argv)
+    # Parse the command name first, then let its module add its own arguments. (-h/--help is
+    # held back from this first pass, else the sub-command's help would lack its arguments.)
+    pre, _ = parser.parse_known_args([a for a in argv if a not in ("-h", "--help")])
+    if pre.command is None and any(a in ("-h", "--help") for a in argv):
+        parser.parse_args(argv)  # prints the help and exits 0
     if pre.command is None:
         parser.print_help(sys.stderr)
         return 2

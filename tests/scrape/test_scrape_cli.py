@@ -209,3 +209,10 @@ def test_a_failing_category_is_recorded_and_skipped(fake, world, cats_toml, tmp_
                                                    f"invalidcategory. ({fake.api_url})"}]
     cats = {r["category"] for r in read_manifest(out / "manifest.jsonl")}
     assert cats == {"Arco degli Argentari", "Edge cases"}
+
+
+def test_help_lists_the_options(cli):
+    p = cli("scrape", "--help", check=True)
+    assert "--contact" in p.stdout and "--allow-share-alike" in p.stdout and "--thumb-width" in p.stdout
+    p = cli("stats", "--help", check=True)
+    assert "MANIFEST" in p.stdout and "--json" in p.stdout
