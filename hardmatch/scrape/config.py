@@ -56,10 +56,20 @@ class RootCategory:
     def api_title(self) -> str:
         return "Category:" + self.title
 
+    def fingerprint(self) -> str:
+        """Hash of what decides this root's files (its note excluded)."""
+        d = asdict(self)
+        d.pop("note")
+        return _hash(d)
+
+
+def _hash(d: dict) -> str:
+    return hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()[:16]
+
 
 @dataclass(frozen=True, kw_only=True)
 class ScrapeConfig:
-    """Everything that decides which files end up in the manifest (its fingerprint is stored in
+    """Everything that decides which files end up in the manifest (the fingerprints are stored in
     the state DB so that a resume with other settings is refused)."""
 
     categories: tuple[RootCategory, ...]
@@ -84,10 +94,12 @@ class ScrapeConfig:
             raise ConfigError(f"unknown licence tiers {sorted(bad)}; known: {TIERS}")
 
     def fingerprint(self) -> str:
+        """Hash of the settings that decide the result, categories excluded (each root has its
+        own :meth:`RootCategory.fingerprint`, so categories can be appended to a scrape)."""
         d = asdict(self)
-        d.pop("download_workers")
-        d.pop("max_mbps")
-        return hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()[:16]
+        for k in ("categories", "download_workers", "max_mbps"):
+            d.pop(k)
+        return _hash(d)
 
 
 def _title(raw: Any, path: Path, i: int) -> str:

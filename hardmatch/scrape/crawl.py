@@ -112,7 +112,8 @@ class Scraper:
     def run(self) -> ScrapeResult:
         started = datetime.now(timezone.utc).isoformat(timespec="seconds")
         t0 = time.monotonic()
-        resumed = self.state.check_fingerprint(self.cfg.fingerprint())
+        resumed = self.state.check_fingerprints(self.cfg.fingerprint(),
+                                                {c.title: c.fingerprint() for c in self.cfg.categories})
         removed = clean_partial(self.out / "images")
         if resumed:
             self.progress(f"resuming the scrape in {self.out} ({removed} partial downloads removed)")
@@ -298,8 +299,10 @@ class Scraper:
     def _finish(self, started: str, seconds: float, resumed: bool) -> ScrapeResult:
         st = self.state
         order = {c.title: i for i, c in enumerate(self.cfg.categories)}
-        rows = st.all_files()
-        rows.sort(key=lambda r: (order.get(r["root"], len(order)), r["seq"]))
+        # Only the configured categories (a category dropped from the list leaves the outputs;
+        # its files stay in the state and keep their page ids).
+        rows = [r for r in st.all_files() if r["root"] in order]
+        rows.sort(key=lambda r: (order[r["root"]], r["seq"]))
         kept = [json.loads(r["record"]) for r in rows if r["status"] == "downloaded"]
         manifest = write_manifest(kept, self.out, self.fmt)
         attribution = write_attribution(kept, self.out / "ATTRIBUTION.csv")
@@ -308,9 +311,9 @@ class Scraper:
         atomic_write_text(self.out / "rejected.jsonl",
                           "".join(json.dumps(x, ensure_ascii=False) + "\n" for x in rejected))
         atomic_write_text(self.out / "categories.jsonl",
-                          "".join(json.dumps(c, ensure_ascii=False) + "\n" for c in st.categories()))
+                          "".join(json.dumps(c, ensure_ascii=False) + "\n" for c in st.categories() if c["root"] in order))
         counts = st.status_counts()
-        failed_cats = [c for c in st.categories() if c["status"] == "failed"]
+        failed_cats = [c for c in st.categories() if c["status"] == "failed" and c["root"] in order]
         listed = {r["root"] for r in rows}
         empty = [c.title for c in self.cfg.categories if c.title not in listed]
         for t in empty:

@@ -72,18 +72,26 @@ class State:
         row = self.db.execute("SELECT value FROM meta WHERE key=?", (key,)).fetchone()
         return None if row is None else row[0]
 
-    def check_fingerprint(self, fingerprint: str) -> bool:
-        """Store the config fingerprint on first use; on resume refuse another config.
-        Returns True when this is a resume."""
+    def check_fingerprints(self, fingerprint: str, roots: dict[str, str]) -> bool:
+        """Store the settings' fingerprint and each root category's on first use; later refuse
+        other settings, or a root category whose depth/budget/exclusions/group changed. New root
+        categories are accepted (a scrape can be extended). Returns True when this is a resume."""
         old = self.get_meta("fingerprint")
-        if old is None:
-            with self.tx() as db:
-                db.execute("INSERT INTO meta VALUES ('fingerprint', ?), ('version', ?)", (fingerprint, STATE_VERSION))
-            return False
-        if old != fingerprint:
+        resumed = old is not None
+        if resumed and old != fingerprint:
             raise RunError(f"{self.path}: this output folder holds a scrape with other settings "
                            f"(fingerprint {old}, now {fingerprint}); use another --out or delete it")
-        return True
+        with self.tx() as db:
+            if not resumed:
+                db.execute("INSERT INTO meta VALUES ('fingerprint', ?), ('version', ?)", (fingerprint, STATE_VERSION))
+            for title, fp in roots.items():
+                row = db.execute("SELECT value FROM meta WHERE key=?", ("root:" + title,)).fetchone()
+                if row is None:
+                    db.execute("INSERT INTO meta VALUES (?, ?)", ("root:" + title, fp))
+                elif row[0] != fp:
+                    raise RunError(f"{self.path}: category {title!r} was scraped here with other settings "
+                                   "(group, depth, budget or exclude); use another --out or restore them")
+        return resumed
 
     # -- categories -----------------------------------------------------------------------------
     def add_category(self, db: sqlite3.Connection, root: str, title: str, depth: int, parent: str | None,

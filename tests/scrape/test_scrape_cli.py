@@ -216,3 +216,24 @@ def test_help_lists_the_options(cli):
     assert "--contact" in p.stdout and "--allow-share-alike" in p.stdout and "--thumb-width" in p.stdout
     p = cli("stats", "--help", check=True)
     assert "MANIFEST" in p.stdout and "--json" in p.stdout
+
+
+def test_categories_can_be_appended_to_a_scrape(fake, cats_toml, tmp_path, cli):
+    full = tmp_path / "full"
+    cli(*scrape_args(fake, cats_toml, full), check=True)
+    text = cats_toml.read_text()
+    first_two = tmp_path / "two.toml"
+    first_two.write_text(text[: text.index('[[category]]\ntitle = "Edge cases"')])
+    out = tmp_path / "grown"
+    cli(*scrape_args(fake, first_two, out), check=True)
+    assert {r["category"] for r in read_manifest(out / "manifest.jsonl")} == {"Arco degli Argentari", "Moon"}
+    p = cli(*scrape_args(fake, cats_toml, out), check=True)
+    assert json.loads(p.stdout)["resumed"] is True
+    for name in ("manifest.jsonl", "ATTRIBUTION.csv", "rejected.jsonl", "categories.jsonl"):
+        assert (out / name).read_bytes() == (full / name).read_bytes(), name
+
+    changed = tmp_path / "changed.toml"
+    changed.write_text(text.replace('title = "Category:Moon"\ngroup = "celestial"',
+                                    'title = "Category:Moon"\ngroup = "celestial"\ndepth = 0'))
+    p = cli(*scrape_args(fake, changed, out))
+    assert p.returncode == 1 and "category 'Moon' was scraped here with other settings" in p.stderr
