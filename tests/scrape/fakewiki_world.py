@@ -120,7 +120,7 @@ def write_categories(path: Path, text: str = CATEGORIES_TOML) -> Path:
     return path
 
 
-def world_from_categories(roots, files_per_category: int = 3) -> World:
+def world_from_categories(roots, files_per_category: int = 2) -> World:
     """A world holding every configured root category (as ``load_categories`` gives them), each
     with a photo subcategory, an excluded "in art" subcategory and a few licensed files."""
     w = World()
