@@ -127,7 +127,8 @@ def main() -> int:
             "local": run_case("local", a.categories, a.files, 0.0, 0.0, Path(tmp)),
             "latency": run_case("latency", a.categories, a.files, 0.02, 0.08, Path(tmp)),
         }
-    results["machine"] = f"{os.cpu_count()} cores; fake server in the benchmark process"
+    results["machine"] = (f"{os.cpu_count()} cores; fake server in the benchmark process; load average "
+                          f"{os.getloadavg()[1]:.1f} (5 min) at the end")
     a.out.parent.mkdir(parents=True, exist_ok=True)
     a.out.write_text(json.dumps(results, indent=2) + "\n")
     print(json.dumps(results, indent=2))

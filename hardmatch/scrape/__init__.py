@@ -10,6 +10,13 @@ Modules, one concept each:
 - :mod:`.download` -- thumbnail downloads (at most 2 at a time, atomic, bomb guard, safe names).
 - :mod:`.crawl`    -- the pipeline: category BFS, file listing, imageinfo, filters, downloads.
 - :mod:`.manifest` -- the manifest of ``data_manifest/SCHEMAS.md`` section 1 and ``ATTRIBUTION.csv``.
+- :mod:`.stats`    -- counts and figures of a manifest (``hardmatch stats``).
+- :mod:`.cli`, :mod:`.stats_cmd` -- the ``hardmatch scrape`` and ``hardmatch stats`` commands.
+
+Quick start (see ``docs/scraper.md``)::
+
+    hardmatch scrape --categories data_manifest/categories.toml --contact you@example.org --out data/scrape
+    hardmatch stats data/scrape/manifest.jsonl
 
 Importing this package touches no disk and no network.
 """

@@ -26,6 +26,7 @@ from dataclasses import dataclass
 from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any, Callable
+from urllib.parse import urlsplit
 
 from ..atomic import atomic_write_json, atomic_write_text
 from .client import ApiError, CommonsClient, UserAgentRejected
@@ -40,6 +41,7 @@ log = logging.getLogger(__name__)
 
 IMAGEINFO_BATCH = 50  # the titles/pageids limit of anonymous clients, and TRANSFORM_LIMIT
 IIPROP = "timestamp|user|url|size|sha1|mime|mediatype|extmetadata"
+MEDIA_HOSTS = frozenset({"upload.wikimedia.org", "thumb.wikimedia.org"})
 
 
 @dataclass(frozen=True)
@@ -103,6 +105,9 @@ class Scraper:
                                                    config=client.config, sleep=client.sleep)
         self.progress = progress or (lambda msg: log.info("%s", msg))
         self.state = State(self.out / "state.sqlite")
+        #: where images may come from: Wikimedia's media hosts, or the API's own host (a mirror,
+        #: a test server); a thumburl elsewhere is rejected, never fetched.
+        self.media_hosts = frozenset(MEDIA_HOSTS | {urlsplit(client.api_url).hostname or ""})
 
     def close(self) -> None:
         self.state.close()
@@ -166,10 +171,9 @@ class Scraper:
                               f"excluded by pattern {pattern!r}" if pattern else "")
                     st.add_category(db, root.title, title, cat["depth"] + 1, cat["title"],
                                     "excluded" if reason else "subcats", reason)
-                db.execute("UPDATE categories SET sub_resume=? WHERE id=?",
-                           (json.dumps(batch.resume) if batch.resume else None, cat["id"]))
-        with st.tx() as db:
-            db.execute("UPDATE categories SET status='files' WHERE id=?", (cat["id"],))
+                db.execute("UPDATE categories SET sub_resume=?, status=? WHERE id=?",
+                           (json.dumps(batch.resume) if batch.resume else None,
+                            "subcats" if batch.resume else "files", cat["id"]))
 
     def _list_files(self, root: RootCategory, cat: Any) -> bool:
         """List the files of ``cat`` batch by batch, processing metadata after each; False when
@@ -223,6 +227,10 @@ class Scraper:
                         st.set_file(db, r["pageid"], "rejected", reason)
                         continue
                     ii = page["imageinfo"][0]
+                    host = urlsplit(str(ii.get("thumburl", ""))).hostname or ""
+                    if host not in self.media_hosts or not str(ii["thumburl"]).startswith(("https://", "http://")):
+                        st.set_file(db, r["pageid"], "rejected", f"thumbnail host {host!r} is not allowed")
+                        continue
                     decision = decide(ii.get("extmetadata") or {}, allowed)
                     if not decision.accepted:
                         st.set_file(db, r["pageid"], "rejected", decision.reason, sha1=ii["sha1"])

@@ -69,6 +69,7 @@ class FFile:
     ext: dict = field(default_factory=dict)
     seed: int | None = None          # image content; equal seeds give equal bytes (and sha1)
     bomb_thumb: bool = False         # serve a thumbnail whose header claims 30000 x 30000 px
+    thumb_override: str | None = None  # a thumburl elsewhere (a broken or hostile API answer)
 
     @property
     def name(self) -> str:           # DB key of the file name
@@ -631,7 +632,7 @@ class _Handler(BaseHTTPRequestHandler):
                         ii.update(thumburl=fake.file_url(f), thumbwidth=f.width, thumbheight=f.height)
                     else:
                         step = next((s for s in THUMB_STEPS if s >= width), THUMB_STEPS[-1])
-                        ii.update(thumburl=fake.thumb_url(f, step), thumbwidth=width,
+                        ii.update(thumburl=f.thumb_override or fake.thumb_url(f, step), thumbwidth=width,
                                   thumbheight=max(1, round(f.height * width / f.width)))
                 ii["url"] = fake.file_url(f)
                 ii["descriptionurl"] = "https://commons.wikimedia.org/wiki/File:" + quote(f.name)

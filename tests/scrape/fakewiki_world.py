@@ -92,6 +92,7 @@ def make_world() -> World:
     w.add_file(edge, "Nuked.jpg", 640, 480, ext={**CC_BY, "DeletionReason": "Copyright violation"})
     w.add_file(edge, "No metadata.jpg", 640, 480, ext={})
     w.add_file(edge, "Missing fields.jpg", 640, 480, ext={"License": ("cc0", "commons-templates")})
+    w.add_file(edge, "Elsewhere.jpg", 640, 480, thumb_override="http://evil.example/x.jpg", ext={**CC0})
     w.add_file(edge, "PNG photo.png", 700, 500, mime="image/png", ext={**PD, "Artist": "<bdi>Ann</bdi>"})
     return w
 

@@ -56,6 +56,7 @@ def test_manifest_images_and_attribution(scraped, world):
     assert rejected["File:Vector drawing.svg"].startswith("not a raster image")
     assert rejected["File:Moon small.jpg"].startswith("too small")
     assert "decompression bomb" in rejected["File:Bomb.png"]
+    assert rejected["File:Elsewhere.jpg"] == "thumbnail host 'evil.example' is not allowed"
     # duplicates: by page id (listed under two roots: kept once, under the first) and by sha1
     assert titles["File:Arco degli Argentari 00.jpg"]["category"] == "Arco degli Argentari"
     assert [r["title"] for r in recs].count("File:Arco degli Argentari 00.jpg") == 1
