@@ -12,6 +12,7 @@
 """
 from __future__ import annotations
 
+import email.utils
 import json
 import logging
 import random
@@ -105,14 +106,22 @@ def backoff_delay(attempt: int, cfg: ClientConfig, rng: random.Random, retry_aft
     return d / 2 + rng.uniform(0, d / 2)
 
 
-def parse_retry_after(value: str | None) -> float | None:
-    """Seconds from a ``Retry-After`` header (delta-seconds only; dates are rare here -> None)."""
+def parse_retry_after(value: str | None, now: float | None = None) -> float | None:
+    """Seconds from a ``Retry-After`` header: delta-seconds or an HTTP date (``now``: Unix time,
+    default the current time). None when absent or unreadable."""
     if value is None:
         return None
     try:
         return max(0.0, float(value.strip()))
     except ValueError:
+        pass
+    try:
+        when = email.utils.parsedate_to_datetime(value.strip())
+    except (TypeError, ValueError):
         return None
+    if when.tzinfo is None:
+        return None
+    return max(0.0, when.timestamp() - (time.time() if now is None else now))
 
 
 class CommonsClient:

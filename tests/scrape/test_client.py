@@ -10,7 +10,8 @@ import requests
 
 from scrape_helpers import CONTACT
 from hardmatch.errors import ConfigError, NetworkError
-from hardmatch.scrape.client import ApiError, ClientConfig, CommonsClient, UserAgentRejected, backoff_delay, user_agent
+from hardmatch.scrape.client import (ApiError, ClientConfig, CommonsClient, UserAgentRejected, backoff_delay,
+                                     parse_retry_after, user_agent)
 
 
 def client(fake, sleep, **cfg) -> CommonsClient:
@@ -223,3 +224,13 @@ def test_api_calls_are_serial_across_threads(fake, world):
     assert not errors
     assert len(fake.api_calls()) >= 4 * 9
     assert fake.max_overlap("api") == 1
+
+
+@pytest.mark.parametrize("value, seconds", [
+    ("5", 5.0), (" 120 ", 120.0), ("-3", 0.0), (None, None), ("soon", None),
+    ("Wed, 21 Oct 2015 07:28:10 GMT", 10.0),  # an HTTP date, 10 s after "now"
+    ("Wed, 21 Oct 2015 07:27:00 GMT", 0.0),   # already past
+])
+def test_parse_retry_after(value, seconds):
+    now = 1445412480.0  # 2015-10-21T07:28:00Z
+    assert parse_retry_after(value, now=now) == seconds

@@ -5,7 +5,6 @@ import csv
 import hashlib
 import json
 import re
-from pathlib import Path
 
 import pytest
 from PIL import Image
