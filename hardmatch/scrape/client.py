@@ -78,6 +78,8 @@ class ClientConfig:
     retry_after_cap: float = 600.0  # longest wait a server may ask for
     min_interval: float = 0.0      # least time between the starts of two API requests
     max_lag_waits: int = 120       # maxlag answers waited out (Retry-After each) before they count as failures
+    breaker_threshold: int = 5     # HTTP 429s in a row (API and downloads) that pause everything; 0: never
+    breaker_pause_s: float = 300.0  # how long that pause lasts
 
 
 @dataclass
@@ -124,6 +126,43 @@ def parse_retry_after(value: str | None, now: float | None = None) -> float | No
     return max(0.0, when.timestamp() - (time.time() if now is None else now))
 
 
+class Breaker:
+    """A circuit breaker shared by the API client and the downloads: after ``threshold`` HTTP 429
+    answers in a row (all requests together), every request waits ``pause_s`` seconds once, so
+    a rate-limited scraper backs off as a whole instead of each thread retrying on its own."""
+
+    def __init__(self, threshold: int = 5, pause_s: float = 300.0, *,
+                 sleep: Callable[[float], None] = time.sleep, clock: Callable[[], float] = time.monotonic):
+        self.threshold, self.pause_s = threshold, pause_s
+        self.sleep, self.clock = sleep, clock
+        self._lock = threading.Lock()
+        self._run = 0
+        self._until = -1e18
+        self.trips = 0
+
+    def record(self, status: int | None) -> None:
+        """Note the status of an answer (None: no answer)."""
+        with self._lock:
+            if status != 429:
+                if status is not None:
+                    self._run = 0
+                return
+            self._run += 1
+            if self.threshold and self._run >= self.threshold:
+                self._run = 0
+                self.trips += 1
+                self._until = self.clock() + self.pause_s
+                log.warning("%d HTTP 429 answers in a row: pausing all requests for %.0f s",
+                            self.threshold, self.pause_s)
+
+    def wait(self) -> None:
+        """Call before each request: sleeps out a pause in force."""
+        with self._lock:
+            left = self._until - self.clock()
+        if left > 0:
+            self.sleep(left)
+
+
 class CommonsClient:
     """The API client. ``sleep`` and ``rng`` are injectable so tests never really wait.
 
@@ -146,6 +185,7 @@ class CommonsClient:
         self._last_start = -1e18
         self.session = new_session(self.user_agent)
         self.stats = {"requests": 0, "retries": 0, "waited_s": 0.0}
+        self.breaker = Breaker(config.breaker_threshold, config.breaker_pause_s, sleep=sleep, clock=clock)
 
     def close(self) -> None:
         self.session.close()
@@ -163,6 +203,7 @@ class CommonsClient:
         while attempt < cfg.max_attempts:
             retry_after: float | None = None
             lagged = False
+            self.breaker.wait()
             with self._lock:  # API requests strictly one at a time
                 wait = self._last_start + cfg.min_interval - self.clock()
                 if wait > 0:
@@ -175,6 +216,7 @@ class CommonsClient:
                 except (requests.Timeout, requests.ConnectionError) as e:
                     status, headers, body = None, {}, b""
                     last = f"{type(e).__name__}: {e}"
+            self.breaker.record(status)
             if status is not None:
                 rid = headers.get("X-Request-Id", "")
                 if status == 403:

@@ -102,7 +102,8 @@ class Scraper:
         self.fmt = manifest_format
         self.downloader = downloader or Downloader(client.user_agent, max_bytes=cfg.max_bytes,
                                                    max_pixels=cfg.max_pixels, max_mbps=cfg.max_mbps,
-                                                   config=client.config, sleep=client.sleep)
+                                                   config=client.config, sleep=client.sleep,
+                                                   breaker=client.breaker)
         self.progress = progress or (lambda msg: log.info("%s", msg))
         self.state = State(self.out / "state.sqlite")
         #: where images may come from: Wikimedia's media hosts, or the API's own host (a mirror,

@@ -21,7 +21,8 @@ from urllib.parse import unquote, urlsplit
 import requests
 
 from ..atomic import atomic_write_bytes
-from .client import RETRY_HTTP, ClientConfig, UserAgentRejected, backoff_delay, new_session, parse_retry_after
+from .client import (RETRY_HTTP, Breaker, ClientConfig, UserAgentRejected, backoff_delay, new_session,
+                     parse_retry_after)
 
 log = logging.getLogger(__name__)
 
@@ -132,13 +133,14 @@ class Downloader:
 
     def __init__(self, user_agent: str, *, max_bytes: int, max_pixels: int, max_mbps: float = 25.0,
                  config: ClientConfig = ClientConfig(), sleep: Callable[[float], None] = time.sleep,
-                 rng: random.Random | None = None):
+                 rng: random.Random | None = None, breaker: Breaker | None = None):
         self.user_agent = user_agent
         self.max_bytes, self.max_pixels = max_bytes, max_pixels
         self.config = config
         self.sleep = sleep
         self.rng = rng or random.Random()
         self.limiter = RateLimiter(max_mbps, sleep=sleep)
+        self.breaker = breaker or Breaker(config.breaker_threshold, config.breaker_pause_s, sleep=sleep)
         self._local = threading.local()
         self._sessions: list[requests.Session] = []
         self._slock = threading.Lock()
@@ -162,8 +164,10 @@ class Downloader:
         last = ""
         for attempt in range(cfg.max_attempts):
             retry_after = None
+            self.breaker.wait()
             try:
                 with self._session().get(url, stream=True, timeout=(cfg.connect_timeout, cfg.read_timeout)) as r:
+                    self.breaker.record(r.status_code)
                     if r.status_code == 403:
                         raise UserAgentRejected(f"{url}: HTTP 403 (User-Agent refused)")
                     if r.status_code in RETRY_HTTP:

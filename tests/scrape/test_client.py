@@ -234,3 +234,22 @@ def test_api_calls_are_serial_across_threads(fake, world):
 def test_parse_retry_after(value, seconds):
     now = 1445412480.0  # 2015-10-21T07:28:00Z
     assert parse_retry_after(value, now=now) == seconds
+
+
+def test_breaker_pauses_everything_after_a_run_of_429s(fake, world):
+    t = [0.0]
+    waits = []
+
+    def sleep(s):
+        waits.append(round(s, 3))
+        t[0] += s
+
+    world.add_fault("429", times=4)
+    c = CommonsClient(fake.api_url, CONTACT, ClientConfig(breaker_threshold=3, breaker_pause_s=60,
+                                                          backoff_base=1, backoff_cap=1),
+                      sleep=sleep, clock=lambda: t[0], rng=random.Random(0))
+    assert "query" in c.request(members_params())
+    assert c.breaker.trips == 1
+    assert any(59 <= w <= 60 for w in waits)  # the pause, once
+    assert sum(w > 2 for w in waits) == 1
+    assert len(fake.api_calls()) == 5

@@ -237,3 +237,11 @@ def test_categories_can_be_appended_to_a_scrape(fake, cats_toml, tmp_path, cli):
                                     'title = "Category:Moon"\ngroup = "celestial"\ndepth = 0'))
     p = cli(*scrape_args(fake, changed, out))
     assert p.returncode == 1 and "category 'Moon' was scraped here with other settings" in p.stderr
+
+
+def test_a_corrupt_state_file_is_named(fake, cats_toml, tmp_path, cli):
+    out = tmp_path / "c"
+    out.mkdir()
+    (out / "state.sqlite").write_bytes(b"this is not a database" * 100)
+    p = cli(*scrape_args(fake, cats_toml, out))
+    assert p.returncode == 1 and "state.sqlite" in p.stderr and "not a usable scrape state" in p.stderr
