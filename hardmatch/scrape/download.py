@@ -185,7 +185,7 @@ class Downloader:
                             self.limiter.consume(len(chunk))
                             if len(buf) > self.max_bytes:
                                 raise BadImage(f"more than the {self.max_bytes} byte limit")
-                        if declared is not None and len(buf) != int(declared):
+                        if declared is not None and not r.headers.get("Content-Encoding") and len(buf) != int(declared):
                             last = f"truncated body: {len(buf)} of {declared} bytes"
                         else:
                             return bytes(buf)

@@ -199,7 +199,7 @@ class World:
     # -- faults ------------------------------------------------------------------------------
     def add_fault(self, action: str, *, kind: str = "api", times: int = 1, retry_after: str | None = None,
                   delay: float = 0.0, when: Callable[[dict, str], bool] | None = None) -> dict:
-        """``action``: maxlag | 429 | 503 | dberror | error:<code> | truncated | slow | reset. The first ``times``
+        """``action``: maxlag | 429 | 503 | dberror | error:<code> | truncated | short | slow | reset. The first ``times``
         requests of ``kind`` (api | media) for which ``when(params, path)`` holds get it."""
         rule = {"action": action, "kind": kind, "left": times, "retry_after": retry_after,
                 "delay": delay, "when": when, "hits": 0}
@@ -382,6 +382,17 @@ class _Handler(BaseHTTPRequestHandler):
             body = b'{"batchcomplete": true, "query": {"pages": [{"pageid": 1, "ti'
             self._send(200, body, "application/json; charset=utf-8")
             return "truncated"
+        if a == "short":  # media: promise more bytes than are sent, then hang up
+            body = b"\xff\xd8\xff\xe0" + b"\0" * 500
+            self.send_response(200)
+            self.send_header("Content-Type", "image/jpeg")
+            self.send_header("Content-Length", str(len(body) + 10_000))
+            self.end_headers()
+            self.wfile.write(body)
+            self.wfile.flush()
+            self.close_connection = True
+            self.connection.shutdown(socket.SHUT_RDWR)
+            return "short"
         if a == "slow":
             time.sleep(rule["delay"])
             return None  # then answer normally (the client has usually given up by then)

@@ -93,3 +93,16 @@ def test_rate_limiter_caps_the_total_rate():
     for _ in range(10):
         lim.consume(1_000_000)
     assert 8.5 <= now[0] <= 9.5  # 10 MB at 1 MB/s, less the one-second burst
+
+
+@pytest.mark.parametrize("fault", ["short", "503", "reset", "slow"])
+def test_broken_downloads_are_retried(fake, world, tmp_path, fake_sleep, fault):
+    from hardmatch.scrape.client import ClientConfig
+
+    f = world.files["File:Moon 001.jpg"]
+    world.add_fault(fault, kind="media", delay=1.0)
+    d = Downloader(user_agent(CONTACT), max_bytes=10**7, max_pixels=10**8, sleep=fake_sleep,
+                   config=ClientConfig(read_timeout=0.3))
+    got = d.fetch(fake.thumb_url(f, 330), tmp_path / "x.jpg")
+    assert got.width == 330 and len(fake_sleep.calls) == 1
+    assert (tmp_path / "x.jpg").read_bytes() == world.thumb_bytes(f, 330)
