@@ -98,10 +98,19 @@ def manifest_record(rec: Mapping[str, Any]) -> dict:
     return {k: rec[k] for k in MANIFEST_FIELDS}
 
 
+_EXT_MIME = {".jpg": "image/jpeg", ".png": "image/png", ".webp": "image/webp", ".gif": "image/gif", ".tif": "image/tiff"}
+
+
 def modification_note(rec: Mapping[str, Any]) -> str:
+    """What was changed, as CC licences ask: ``downscaled to W x H px [and converted to X] by
+    Wikimedia's thumbnailer``, or ``none (original file)``."""
     lw, w = rec.get("local_width"), rec.get("width")
+    local_mime = _EXT_MIME.get(Path(str(rec.get("local_path") or "")).suffix.lower(), "")
+    converted = f" and converted to {local_mime.split('/')[1].upper()}" if local_mime and local_mime != rec.get("mime") else ""
     if lw and w and lw < w:
-        return f"downscaled to {lw} x {rec.get('local_height')} px by Wikimedia's thumbnailer; no other changes"
+        return f"downscaled to {lw} x {rec.get('local_height')} px{converted} by Wikimedia's thumbnailer; no other changes"
+    if converted:
+        return f"{converted.strip()} by Wikimedia's thumbnailer; no other changes"
     return "none (original file)"
 
 

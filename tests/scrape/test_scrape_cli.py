@@ -111,6 +111,10 @@ def test_manifest_images_and_attribution(scraped, world):
     assert row["source_url"].startswith("https://commons.wikimedia.org/wiki/")
     assert row["modifications"].startswith("downscaled to 330 x")
     assert {x["author"] for x in rows if x["title"] == "File:Missing fields.jpg"} == {"Unknown author"}
+    notes = {x["title"]: x["modifications"] for x in rows}
+    assert notes["File:Huge scan.tif"] == ("downscaled to 330 x 330 px and converted to JPEG by Wikimedia's "
+                                           "thumbnailer; no other changes")
+    assert notes["File:Moon 240px original.jpg"] == "none (original file)"
 
 
 def test_server_log_shows_a_polite_client(scraped):
