@@ -38,6 +38,29 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="decompression-bomb guard: largest downloaded image in pixels (default: %(default)s)")
     p.add_argument("--timeout", type=float, default=60.0, help="read timeout of one request, s (default: %(default)s)")
     p.add_argument("--max-attempts", type=int, default=8, help="tries per request before giving up (default: %(default)s)")
+    p.add_argument("--check-categories", action="store_true",
+                   help="only look the categories up (files and subcategories of each; 2 requests per 100) "
+                        "and exit 1 if any lists nothing; downloads nothing")
+
+
+def _check(client: CommonsClient, roots: tuple) -> int:
+    from .crawl import check_categories
+
+    rows = check_categories(client, roots)
+    w = max(len(r["title"]) for r in rows)
+    sys.stdout.write(f"{'category':<{w}}  {'group':<12} {'files':>7} {'subcats':>7}  status\n")
+    for r in rows:
+        status = "ok" if r["ok"] else "LISTS NOTHING (misspelt, renamed or empty?)"
+        if r["ok"] and not r["page"]:
+            status = "ok (no category page)"
+        if r["hidden"]:
+            status += ", hidden"
+        sys.stdout.write(f"{r['title']:<{w}}  {r['group']:<12} {r['files']:>7} {r['subcats']:>7}  {status}\n")
+    bad = [r["title"] for r in rows if not r["ok"]]
+    if bad:
+        sys.stderr.write(f"hardmatch scrape: {len(bad)} of {len(rows)} categories list nothing: {', '.join(bad)}\n")
+        return 1
+    return 0
 
 
 def run(args: argparse.Namespace) -> int:
@@ -52,6 +75,8 @@ def run(args: argparse.Namespace) -> int:
     ccfg = ClientConfig(maxlag=args.maxlag, read_timeout=args.timeout, max_attempts=args.max_attempts)
     client = CommonsClient(args.api, args.contact, ccfg)
     try:
+        if args.check_categories:
+            return _check(client, roots)
         res = run_scrape(cfg, client, args.out, manifest_format=args.format)
     finally:
         client.close()

@@ -341,6 +341,29 @@ class Scraper:
         return ScrapeResult(self.out, manifest, attribution, counts, resumed, self.client.stats["requests"])
 
 
+def check_categories(client: CommonsClient, roots: tuple[RootCategory, ...]) -> list[dict]:
+    """Look every root category up (``prop=categoryinfo``, 50 titles a request) before a long
+    scrape. One dict per root, in order: ``title``, ``group``, ``files``, ``subcats``, ``hidden``,
+    ``page`` (the category page exists; members can exist without it) and ``ok`` (it lists files
+    or subcategories)."""
+    found: dict[str, dict] = {}
+    for i in range(0, len(roots), IMAGEINFO_BATCH):
+        chunk = roots[i:i + IMAGEINFO_BATCH]
+        params = {"titles": "|".join(r.api_title for r in chunk), "prop": "categoryinfo"}
+        for batch in client.query(params):
+            for page in batch.pages:
+                found[page.get("title", "")] = page
+    out = []
+    for r in roots:
+        page = found.get(r.api_title, {})
+        info = page.get("categoryinfo") or {}
+        files, subcats = int(info.get("files", 0)), int(info.get("subcats", 0))
+        out.append({"title": r.title, "group": r.group, "files": files, "subcats": subcats,
+                    "hidden": bool(info.get("hidden")), "page": bool(page) and not page.get("missing"),
+                    "ok": files + subcats > 0})
+    return out
+
+
 def run_scrape(cfg: ScrapeConfig, client: CommonsClient, out_dir: str | Path, **kw: Any) -> ScrapeResult:
     """Run (or resume) a scrape; see :class:`Scraper`."""
     s = Scraper(cfg, client, out_dir, **kw)

@@ -567,7 +567,7 @@ class _Handler(BaseHTTPRequestHandler):
                     if t != v:
                         normalized.append({"fromencoded": False, "from": v, "to": t})
                     o = w.files.get(t) or w.categories.get(t)
-                    objs.append(o if o is not None else {"ns": 6, "title": t, "missing": True})
+                    objs.append(o if o is not None else {"ns": 14 if t.startswith("Category:") else 6, "title": t, "missing": True})
             if normalized:
                 query["normalized"] = normalized
         else:

@@ -249,3 +249,17 @@ def test_a_corrupt_state_file_is_named(fake, cats_toml, tmp_path, cli):
     (out / "state.sqlite").write_bytes(b"this is not a database" * 100)
     p = cli(*scrape_args(fake, cats_toml, out))
     assert p.returncode == 1 and "state.sqlite" in p.stderr and "not a usable scrape state" in p.stderr
+
+
+def test_check_categories(fake, cats_toml, tmp_path, cli):
+    p = cli(*scrape_args(fake, cats_toml, tmp_path / "chk", "--check-categories"), check=True)
+    lines = p.stdout.splitlines()
+    assert lines[0].split()[:4] == ["category", "group", "files", "subcats"]
+    moon = next(x for x in lines if x.startswith("Moon "))
+    assert moon.split()[1:4] == ["celestial", "64", "0"] and moon.endswith("ok")
+    assert not (tmp_path / "chk").exists() and fake.media_calls() == []
+    bad = tmp_path / "bad.toml"
+    bad.write_text(cats_toml.read_text() + '\n[[category]]\ntitle = "Moonn"\ngroup = "celestial"\n')
+    p = cli(*scrape_args(fake, bad, tmp_path / "chk", "--check-categories"))
+    assert p.returncode == 1 and "1 of 4 categories list nothing: Moonn" in p.stderr
+    assert "LISTS NOTHING" in next(x for x in p.stdout.splitlines() if x.startswith("Moonn"))
