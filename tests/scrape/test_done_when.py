@@ -48,6 +48,9 @@ def fake100():
 
 def test_done_when(fake100, tmp_path, cli):
     fake, roots = fake100
+    p = cli(*command(fake, tmp_path / "unused"), "--check-categories", cwd=REPO, check=True)
+    assert len(p.stdout.splitlines()) == 101 and len(fake.api_calls()) == 2
+    fake.log.clear()
     ref = tmp_path / "ref"
     cli(*command(fake, ref), cwd=REPO, check=True)
     recs = read_manifest(ref / "manifest.jsonl")
