@@ -1,0 +1,34 @@
+"""Fixtures of the scraper tests: a fake Commons server on 127.0.0.1 and a category list."""
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import pytest
+
+sys.path.insert(0, str(Path(__file__).parent))  # fakewiki, fakewiki_world, scrape_helpers
+
+from fakewiki import FakeCommons  # noqa: E402
+from fakewiki_world import make_world, write_categories  # noqa: E402
+from scrape_helpers import FakeSleep  # noqa: E402
+
+
+@pytest.fixture
+def world():
+    return make_world()
+
+
+@pytest.fixture
+def fake(world):
+    with FakeCommons(world) as fc:
+        yield fc
+
+
+@pytest.fixture
+def cats_toml(tmp_path: Path) -> Path:
+    return write_categories(tmp_path / "categories.toml")
+
+
+@pytest.fixture
+def fake_sleep() -> FakeSleep:
+    return FakeSleep()
