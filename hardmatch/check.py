@@ -138,8 +138,8 @@ def _image_problems(path: Path, cfg: CheckConfig) -> tuple[tuple[int, int] | Non
     with im:
         W, H = im.size
         if W * H > cfg.max_pixels:
-            add("image-too-large", f"{W}x{H} = {W * H / 1e6:.1f} MP, above the limit of "
-                                   f"{cfg.max_pixels / 1e6:.1f} MP: too large to decode safely")
+            add("image-too-large", f"{W}x{H} = {W * H:,} pixels, above the limit of {cfg.max_pixels:,}: "
+                                   "too large to decode safely")
             return (W, H), probs
         if im.format != "JPEG":
             add("not-jpeg", f"named .jpg but holds {im.format or 'an unknown format'}", "warning")

@@ -107,7 +107,7 @@ def discover_pairs(root: str | Path) -> list[Pair]:
     found.sort()
     pairs = []
     for d in found:
-        rel_cat = d.parent.relative_to(root).as_posix()
+        rel_cat = "." if d == root else d.parent.relative_to(root).as_posix()
         if rel_cat == ".":
             raise DatasetError(
                 "pair folder lies directly in the dataset root; expected <root>/<category>/<pair>/", d
