@@ -70,6 +70,9 @@ class Hits:
     normal: np.ndarray
 
 
+# Each _hit_* takes rays of any leading shape (..., 3) and returns t (...), uv (..., 2) and
+# normal (..., 3), in the rays' dtype; t is inf where the ray misses.
+
 def _hit_quad(q: Quad, o: np.ndarray, d: np.ndarray):
     dt = d.dtype
     p0, eu, ev = (np.asarray(v, dtype=np.float64) for v in (q.origin, q.edge_u, q.edge_v))
@@ -82,7 +85,7 @@ def _hit_quad(q: Quad, o: np.ndarray, d: np.ndarray):
     a = dt.type((rel0 @ cu) / (eu @ cu)) + t * (d @ (cu / (eu @ cu)).astype(dt))
     b = dt.type((rel0 @ cv) / (ev @ cv)) + t * (d @ (cv / (ev @ cv)).astype(dt))
     ok = (t > 1e-9) & (a >= 0) & (a <= 1) & (b >= 0) & (b <= 1)
-    uv = np.stack([a * dt.type(q.repeat[0]), b * dt.type(q.repeat[1])], axis=1)
+    uv = np.stack([a * dt.type(q.repeat[0]), b * dt.type(q.repeat[1])], axis=-1)
     normal = np.broadcast_to((n / np.linalg.norm(n)).astype(dt), d.shape)
     return np.where(ok, t, dt.type(np.inf)), uv, normal
 
@@ -91,32 +94,32 @@ def _hit_cylinder(c: Cylinder, o: np.ndarray, d: np.ndarray):
     o = o.astype(d.dtype)
     cx, cy, z0 = (d.dtype.type(v) for v in c.base)
     ox, oy = o[0] - cx, o[1] - cy
-    A = d[:, 0] ** 2 + d[:, 1] ** 2
-    B = 2 * (d[:, 0] * ox + d[:, 1] * oy)
+    dx, dy, dz = d[..., 0], d[..., 1], d[..., 2]
+    A = dx * dx + dy * dy
+    B = 2 * (dx * ox + dy * oy)
     C = ox * ox + oy * oy - c.radius ** 2
     disc = B * B - 4 * A * C
     with np.errstate(divide="ignore", invalid="ignore"):
         t = (-B - np.sqrt(np.maximum(disc, 0))) / (2 * A)  # the near (outer) wall only
-    P = o + t[:, None] * d
-    ok = (disc > 0) & (A > 1e-12) & (t > 1e-9) & (P[:, 2] >= z0) & (P[:, 2] <= z0 + c.height)
-    phi = np.arctan2(P[:, 1] - cy, P[:, 0] - cx)
+    px, py, pz = o[0] + t * dx, o[1] + t * dy, o[2] + t * dz
+    ok = (disc > 0) & (A > 1e-12) & (t > 1e-9) & (pz >= z0) & (pz <= z0 + c.height)
+    phi = np.arctan2(py - cy, px - cx)
     u = np.mod(phi - np.radians(c.seam_deg), 2 * np.pi) / (2 * np.pi)
-    v = 1.0 - (P[:, 2] - z0) / c.height
-    normal = np.stack([P[:, 0] - cx, P[:, 1] - cy, np.zeros_like(t)], axis=1) / c.radius
-    return np.where(ok, t, np.inf), np.stack([u, v], axis=1), normal
+    v = 1.0 - (pz - z0) / c.height
+    normal = np.stack([(px - cx) / c.radius, (py - cy) / c.radius, np.zeros_like(t)], axis=-1)
+    return np.where(ok, t, np.inf), np.stack([u, v], axis=-1).astype(d.dtype), normal.astype(d.dtype)
 
 
 def _hit_disc(c: Disc, o: np.ndarray, d: np.ndarray):
     o = o.astype(d.dtype)
     cx, cy, cz = (d.dtype.type(v) for v in c.center)
     with np.errstate(divide="ignore", invalid="ignore"):
-        t = (cz - o[2]) / d[:, 2]
-    P = o + t[:, None] * d
-    r2 = (P[:, 0] - cx) ** 2 + (P[:, 1] - cy) ** 2
-    ok = np.isfinite(t) & (t > 1e-9) & (r2 <= c.radius ** 2)
-    uv = np.stack([(P[:, 0] - cx) / (2 * c.radius) + 0.5, 0.5 - (P[:, 1] - cy) / (2 * c.radius)], axis=1)
+        t = (cz - o[2]) / d[..., 2]
+    px, py = o[0] + t * d[..., 0], o[1] + t * d[..., 1]
+    ok = np.isfinite(t) & (t > 1e-9) & ((px - cx) ** 2 + (py - cy) ** 2 <= c.radius ** 2)
+    uv = np.stack([(px - cx) / (2 * c.radius) + 0.5, 0.5 - (py - cy) / (2 * c.radius)], axis=-1)
     normal = np.broadcast_to(np.array([0.0, 0.0, 1.0], dtype=d.dtype), d.shape)
-    return np.where(ok, t, np.inf), uv, normal
+    return np.where(ok, t, np.inf), uv.astype(d.dtype), normal
 
 
 _HIT = {Quad: _hit_quad, Cylinder: _hit_cylinder, Disc: _hit_disc}
@@ -134,38 +137,41 @@ def _corners(p: Primitive) -> np.ndarray:
     return np.array([[x + sx * r, y + sy * r, z + sz * h] for sx in (-1, 1) for sy in (-1, 1) for sz in (0, 1)])
 
 
-def intersect(prims: tuple[Primitive, ...], origin: np.ndarray, dirs: np.ndarray,
-              candidates: list[np.ndarray | None] | None = None) -> Hits:
-    """Nearest hit of the rays ``origin + t * dirs`` ((3,) and (N, 3) unit, world) with ``prims``.
+Region = tuple  # a tuple of slices into the rays' leading dimensions
 
-    ``candidates[k]``, where given, lists the only rays that can hit primitive k (a speed-up;
-    None: all rays)."""
+
+def intersect(prims: tuple[Primitive, ...], origin: np.ndarray, dirs: np.ndarray,
+              regions: list[Region | None] | None = None) -> Hits:
+    """Nearest hit of the rays ``origin + t * dirs`` ((3,) and (..., 3) unit, world) with
+    ``prims``. Hits arrays have the rays' leading shape.
+
+    ``regions[k]``, where given, is the only part of the ray array (a tuple of slices) whose
+    rays can hit primitive k (a speed-up for pixel grids; None: all rays)."""
     o = np.asarray(origin, dtype=np.float64)
     d = np.asarray(dirs)
-    n = d.shape[0]
-    best_t = np.full(n, np.inf, dtype=d.dtype)
-    prim = np.full(n, -1, dtype=np.int64)
+    lead = d.shape[:-1]
+    best_t = np.full(lead, np.inf, dtype=d.dtype)
+    prim = np.full(lead, -1, dtype=np.int64)
+    everything = (Ellipsis,)
+    regions = regions if regions is not None else [None] * len(prims)
+    regions = [everything if r is None else r for r in regions]
     for k, p in enumerate(prims):
-        idx = None if candidates is None else candidates[k]
-        if idx is None:
-            t = _HIT[type(p)](p, o, d)[0]
-            closer = t < best_t
-            best_t[closer] = t[closer]
-            prim[closer] = k
-        elif idx.size:
-            t = _HIT[type(p)](p, o, d[idx])[0]
-            closer = t < best_t[idx]
-            best_t[idx[closer]] = t[closer]
-            prim[idx[closer]] = k
-    uv = np.zeros((n, 2), dtype=d.dtype)
-    normal = np.zeros((n, 3), dtype=d.dtype)
-    order = np.argsort(prim, kind="stable")
-    bounds = np.searchsorted(prim[order], np.arange(len(prims) + 1))
+        r = regions[k]
+        t = _HIT[type(p)](p, o, d[r])[0]
+        bt, pr = best_t[r], prim[r]  # views: writing them writes best_t and prim
+        closer = t < bt
+        bt[closer] = t[closer]
+        pr[closer] = k
+    uv = np.zeros(lead + (2,), dtype=d.dtype)
+    normal = np.zeros(lead + (3,), dtype=d.dtype)
     for k, p in enumerate(prims):
-        sel = order[bounds[k]:bounds[k + 1]]
-        if sel.size:
-            _, uv[sel], normal[sel] = _HIT[type(p)](p, o, d[sel])
-    facing = np.where((normal * d).sum(axis=1, keepdims=True) > 0, -1.0, 1.0).astype(d.dtype)
+        r = regions[k]
+        mine = prim[r] == k
+        if mine.any():
+            _, puv, pn = _HIT[type(p)](p, o, d[r][mine])
+            uv[r][mine] = puv
+            normal[r][mine] = pn
+    facing = np.where((normal * d).sum(axis=-1, keepdims=True) > 0, -1.0, 1.0).astype(d.dtype)
     return Hits(best_t, prim, uv, normal * facing)
 
 
@@ -214,12 +220,12 @@ def _sample_texture(tex: np.ndarray, uv: np.ndarray) -> np.ndarray:
 
 
 def pixel_rays(cam: Camera) -> np.ndarray:
-    """(H * W, 3) float32 unit world rays through the pixel centres, row-major."""
+    """(H, W, 3) float32 unit world rays through the pixel centres."""
     M = (cam.R_cam_from_world.T @ np.linalg.inv(cam.K)).astype(np.float32)  # world_dir_from_pixel
     xs = np.arange(cam.width, dtype=np.float32) + 0.5
     ys = np.arange(cam.height, dtype=np.float32) + 0.5
-    d = (xs[None, :, None] * M[:, 0] + ys[:, None, None] * M[:, 1] + M[:, 2]).reshape(-1, 3)
-    d /= np.sqrt(np.einsum("ij,ij->i", d, d))[:, None]
+    d = xs[None, :, None] * M[:, 0] + ys[:, None, None] * M[:, 1] + M[:, 2]
+    d /= np.sqrt(np.einsum("ijk,ijk->ij", d, d))[:, :, None]
     return d
 
 
@@ -233,32 +239,30 @@ def render(scene: Scene, cam: Camera, light: Lighting, *, supersample: int = 1) 
     ss = int(supersample)
     big = cam.scaled(cam.width * ss, cam.height * ss)
     dirs = pixel_rays(big)
-    hits = intersect(scene.prims, big.center, dirs, [_screen_candidates(p, big) for p in scene.prims])
+    regions = [_screen_region(p, big) for p in scene.prims]
+    hits = intersect(scene.prims, big.center, dirs, regions)
     # background: a sky gradient by ray elevation
-    elev = np.clip(dirs[:, 2:3], 0.0, 1.0)
     top, hor = (np.asarray(c, dtype=np.float32) for c in (light.sky_top, light.sky_horizon))
-    rgb = hor + elev * (top - hor)
+    img = hor + np.clip(dirs[:, :, 2:3], 0.0, 1.0) * (top - hor)
     l = np.asarray(light.direction, dtype=np.float32)
     l = l / np.linalg.norm(l)
-    shade = np.float32(light.ambient) + np.float32(light.diffuse) * np.clip(hits.normal @ l, 0.0, None)
     colour = np.asarray(light.colour, dtype=np.float32)
-    order = np.argsort(hits.prim, kind="stable")
-    bounds = np.searchsorted(hits.prim[order], np.arange(len(scene.prims) + 1))
     for k, p in enumerate(scene.prims):
-        sel = order[bounds[k]:bounds[k + 1]]
-        if sel.size == 0:
+        r = (Ellipsis,) if regions[k] is None else regions[k]
+        mine = hits.prim[r] == k
+        if not mine.any():
             continue
-        albedo = _sample_texture(scene.textures[p.texture], hits.uv[sel])
-        rgb[sel] = albedo * (shade[sel, None] * colour)
-    img = rgb.reshape(big.height, big.width, 3)
+        shade = np.float32(light.ambient) + np.float32(light.diffuse) * np.clip(hits.normal[r][mine] @ l, 0.0, None)
+        albedo = _sample_texture(scene.textures[p.texture], hits.uv[r][mine])
+        img[r][mine] = albedo * (shade[:, None] * colour)
     if ss > 1:
         img = cv2.resize(img, (cam.width, cam.height), interpolation=cv2.INTER_AREA)
     return np.clip(img, 0.0, 1.0)
 
 
-def _screen_candidates(p: Primitive, cam: Camera) -> np.ndarray | None:
-    """Row-major pixel indices of the screen rectangle that holds ``p``'s projection, or None
-    (all pixels) where part of it lies behind the camera."""
+def _screen_region(p: Primitive, cam: Camera) -> Region | None:
+    """The (rows, cols) slices of the screen rectangle that holds ``p``'s projection, or None
+    (the whole image) where part of it lies behind the camera."""
     xy, depth = cam.project(_corners(p))
     if (depth <= 1e-6).any():
         return None
@@ -266,10 +270,7 @@ def _screen_candidates(p: Primitive, cam: Camera) -> np.ndarray | None:
     x1, y1 = np.ceil(xy.max(axis=0)).astype(int) + 1
     x0, x1 = max(x0, 0), min(x1, cam.width)
     y0, y1 = max(y0, 0), min(y1, cam.height)
-    if x0 >= x1 or y0 >= y1:
-        return np.zeros(0, dtype=np.int64)
-    rows = np.arange(y0, y1)[:, None] * cam.width
-    return (rows + np.arange(x0, x1)[None, :]).ravel()
+    return (slice(y0, max(y0, y1)), slice(x0, max(x0, x1)))
 
 
 def box(center, size, textures: tuple[str, str, str, str, str], *, yaw_deg: float = 0.0) -> tuple[Quad, ...]:
