@@ -5,8 +5,10 @@
 ``hardmatch eval --method sift`` run with no download and gives tests real images with exact
 GT. The dataset is built deterministically into ``$HARDMATCH_CACHE/embedded-v<version>``
 (default cache ``~/.cache/hardmatch``): in a temporary folder first, renamed into place when
-complete, and reused while its stamp (the sha256 of every file, the pair specs and the
-scikit-image version) still verifies.
+complete, and reused while its stamp (the sha256 of every file, of the pair specs and of the
+builder's code, and the scikit-image version) still verifies.
+
+``python -m hardmatch.embedded`` prints the root (building it if needed).
 """
 from __future__ import annotations
 
@@ -61,8 +63,12 @@ def _stamp_key() -> dict:
 
     from .build import EMBEDDED_VERSION, dumps_specs
 
+    code = hashlib.sha256()
+    for f in sorted(Path(__file__).parent.glob("*.py")):  # the builder itself: an edit rebuilds
+        code.update(f.name.encode() + b"\0" + f.read_bytes())
     return {"version": EMBEDDED_VERSION, "scikit_image": skimage.__version__,
-            "specs_sha256": hashlib.sha256(dumps_specs().encode()).hexdigest()}
+            "specs_sha256": hashlib.sha256(dumps_specs().encode()).hexdigest(),
+            "code_sha256": code.hexdigest()}
 
 
 def verify_stamp(root: str | Path) -> str | None:
@@ -84,7 +90,7 @@ def verify_stamp(root: str | Path) -> str | None:
 
 
 def ensure_embedded(cache: str | Path | None = None, *, rebuild: bool = False) -> Path:
-    """The root of the embedded dataset, built on first use (a few seconds) and reused after.
+    """The root of the embedded dataset, built on first use (about 15 s of CPU) and reused after.
 
     Args:
         cache: the cache folder (default ``$HARDMATCH_CACHE`` or ``~/.cache/hardmatch``).
@@ -104,7 +110,7 @@ def ensure_embedded(cache: str | Path | None = None, *, rebuild: bool = False) -
     final.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{final.name}.build-", dir=final.parent))
     try:
-        log.info("building the embedded dataset into %s (first use; a few seconds)", final)
+        log.info("building the embedded dataset into %s (first use; about 15 s of CPU)", final)
         build_embedded(tmp / "data")
         atomic_write_json(tmp / "data" / STAMP, {"key": _stamp_key(), "files": _file_hashes(tmp / "data")})
         if final.exists():  # stale or asked to rebuild: move it aside, then swap in the new one

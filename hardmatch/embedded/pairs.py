@@ -84,7 +84,7 @@ class StereoPair:
 
 def scene_photo_box() -> tuple[Primitive, ...]:
     return (
-        ground(12.0, "gravel", repeat=6.0),
+        ground(12.0, "gravel", repeat=2.5),
         *box((0.0, 0.0, 1.0), (2.0, 2.0, 2.0), ("astronaut", "coffee", "chelsea", "rocket", "camera")),
         *box((2.7, 1.9, 0.75), (1.5, 1.5, 1.5), ("hubble", "brick", "coffee", "astronaut", "grass"),
              yaw_deg=30.0),
@@ -96,7 +96,7 @@ def scene_brick_corner() -> tuple[Primitive, ...]:
     return (
         Quad((0.0, 7.0, 4.0), (0.0, -7.0, 0.0), (0.0, 0.0, -4.0), "brick", (3.5, 2.0)),
         Quad((0.0, 0.0, 4.0), (7.0, 0.0, 0.0), (0.0, 0.0, -4.0), "brick_red", (3.5, 2.0)),
-        Quad((0.0, 7.0, 0.0), (7.0, 0.0, 0.0), (0.0, -7.0, 0.0), "grass", (3.0, 3.0)),
+        Quad((0.0, 7.0, 0.0), (7.0, 0.0, 0.0), (0.0, -7.0, 0.0), "grass", (1.5, 1.5)),
         Quad((0.01, 4.6, 3.2), (0.0, -2.2, 0.0), (0.0, 0.0, -1.6), "astronaut"),
         Quad((2.2, 0.01, 3.0), (1.9, 0.0, 0.0), (0.0, 0.0, -1.3), "chelsea"),
         *box((1.8, 1.6, 0.5), (1.0, 1.3, 1.0), ("coffee", "rocket", "camera", "hubble", "gravel"),
@@ -114,7 +114,7 @@ def scene_aerial_town() -> tuple[Primitive, ...]:
         ((7.0, 3.0), (3.0, 3.0, 6.5), ("brick", "brick", "brick_red", "brick", "gravel"), 0.0),
         ((-1.5, 7.5), (5.0, 2.5, 1.2), ("brick_red", "brick", "brick_red", "brick", "chelsea"), -10.0),
     ]
-    prims: list[Primitive] = [ground(30.0, "grass", repeat=10.0)]
+    prims: list[Primitive] = [ground(30.0, "grass_field", repeat=4.0)]
     for (x, y), (sx, sy, sz), tex, yaw in blocks:
         prims.extend(box((x, y, sz / 2), (sx, sy, sz), tex, yaw_deg=yaw))
     return tuple(prims)
@@ -122,7 +122,7 @@ def scene_aerial_town() -> tuple[Primitive, ...]:
 
 def scene_rocket_kiosk() -> tuple[Primitive, ...]:
     return (
-        ground(15.0, "gravel", repeat=6.0),
+        ground(15.0, "gravel", repeat=3.0),
         Cylinder((0.0, 0.0, 0.0), 1.1, 3.2, "rocket", seam_deg=90.0),
         Disc((0.0, 0.0, 3.2), 1.1, "hubble"),
         Quad((-6.0, 4.0, 4.0), (12.0, 0.0, 0.0), (0.0, 0.0, -4.0), "coffee"),

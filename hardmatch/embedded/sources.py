@@ -78,8 +78,8 @@ def load_stereo() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 
 def derived_textures(photos: dict[str, np.ndarray], seed: int = 7) -> dict[str, np.ndarray]:
-    """Variants for appearance changes with unchanged geometry: snow-covered ground (seasonal)
-    and a red-tinted brick."""
+    """Variants for appearance changes with unchanged geometry: snow-covered ground (seasonal),
+    a red-tinted brick and a smooth green field (the aerial ground)."""
     import cv2
 
     rng = np.random.default_rng(seed)
@@ -93,4 +93,7 @@ def derived_textures(photos: dict[str, np.ndarray], seed: int = 7) -> dict[str, 
         snow = np.array([0.93, 0.95, 1.0], dtype=np.float32)
         out[f"{name}_snow"] = (cover * snow + (1 - cover) * 0.6 * tex).astype(np.float32)
     out["brick_red"] = np.clip(photos["brick"] * np.array([1.25, 0.75, 0.6], np.float32), 0, 1)
+    # fields seen from the air: smoother and greener than the close-up grass photo
+    soft = cv2.GaussianBlur(photos["grass"], (0, 0), 2.5)
+    out["grass_field"] = np.clip(soft * np.array([0.75, 1.05, 0.55], np.float32), 0, 1)
     return out
