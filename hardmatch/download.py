@@ -282,6 +282,14 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--force", action="store_true", help="replace an existing DEST/hardmatch")
 
 
+def _local_zip(path: Path, expected_sha256: str | None) -> tuple[int, str, bool]:
+    """(size, sha256, resumed=False) of a zip already on disk, checked against the pin."""
+    digest = _sha256(path)
+    if expected_sha256 and digest.lower() != expected_sha256.lower():
+        raise DatasetError(f"sha256 {digest} does not match the expected {expected_sha256}", path)
+    return path.stat().st_size, digest, False
+
+
 def run(args: argparse.Namespace) -> int:
     if args.retries < 0:
         raise ConfigError("--retries must be >= 0")
@@ -295,9 +303,12 @@ def run(args: argparse.Namespace) -> int:
         if not args.zip.is_file():
             raise DatasetError("zip file does not exist", args.zip)
         zip_path, url = args.zip, None
-        size, digest, resumed = zip_path.stat().st_size, _sha256(zip_path), False
-        if args.sha256 and digest.lower() != args.sha256.lower():
-            raise DatasetError(f"sha256 {digest} does not match the expected {args.sha256}", zip_path)
+        size, digest, resumed = _local_zip(zip_path, args.sha256)
+    elif (dest / "hardmatch.zip").is_file() and zipfile.is_zipfile(dest / "hardmatch.zip"):
+        # a complete earlier download (--keep-zip, or the unpack failed): do not fetch it again
+        zip_path, url = dest / "hardmatch.zip", args.url
+        log.info("using the already downloaded %s", zip_path)
+        size, digest, resumed = _local_zip(zip_path, args.sha256)
     else:
         res = download(args.url, dest / "hardmatch.zip", retries=args.retries, timeout=args.timeout,
                        progress=not args.quiet, expected_sha256=args.sha256)

@@ -30,6 +30,7 @@ class FileServer:
         self.drop_after: dict[str, int] = {}
         self.requests: list[tuple[str, str | None]] = []
         self.etag = '"v1"'
+        self.honour_range = True
         server = self
 
         class Handler(BaseHTTPRequestHandler):
@@ -48,7 +49,8 @@ class FileServer:
                     self.end_headers()
                     return
                 start = 0
-                if rng and rng.startswith("bytes=") and self.headers.get("If-Range", server.etag) == server.etag:
+                if (server.honour_range and rng and rng.startswith("bytes=")
+                        and self.headers.get("If-Range", server.etag) == server.etag):
                     start = int(rng[6:].split("-")[0])
                     if start >= len(body):
                         self.send_response(416)

@@ -91,6 +91,29 @@ def test_changed_file_on_the_server_restarts_from_zero(cli, tmp_path, file_serve
     assert (dest / "hardmatch.zip").read_bytes() == new_blob
 
 
+def test_server_without_range_support_restarts_cleanly(cli, tmp_path, file_server):
+    blob = make_release_zip()
+    file_server.files["/r.zip"] = blob
+    file_server.drop_after["/r.zip"] = 200_000
+    file_server.honour_range = False  # answers 200 with the whole file to every request
+    dest = tmp_path / "d"
+    p = cli("download", "--url", file_server.url("/r.zip"), "--dest", str(dest), "--keep-zip")
+    assert p.returncode == 0, p.stderr
+    assert file_server.requests[1][1] is not None  # it asked for the rest ...
+    assert (dest / "hardmatch.zip").read_bytes() == blob  # ... and rewrote the full answer
+
+
+def test_a_complete_zip_is_not_fetched_again(cli, tmp_path, file_server):
+    blob = make_release_zip()
+    file_server.files["/r.zip"] = blob
+    dest = tmp_path / "d"
+    assert cli("download", "--url", file_server.url("/r.zip"), "--dest", str(dest), "--keep-zip").returncode == 0
+    n = len(file_server.requests)
+    p = cli("download", "--url", file_server.url("/r.zip"), "--dest", str(dest), "--force")
+    assert p.returncode == 0, p.stderr
+    assert len(file_server.requests) == n and (dest / "hardmatch").is_dir()
+
+
 def test_offline_gives_one_clear_network_error(cli, tmp_path):
     s = socket.socket()
     s.bind(("127.0.0.1", 0))
