@@ -163,7 +163,7 @@ PAIRS: tuple[SynthPair | StereoPair, ...] = (
               n_points=28),
     SynthPair("synthetic-photo-box", "zoom", ("viewpoint",), "photo_box",
               View((-2.0, -7.5, 2.2), (0.5, 0.3, 1.0), fov_deg=70.0),
-              View((-0.9, -3.2, 1.7), (0.5, 0.3, 1.0), fov_deg=40.0, roll_deg=-8.0,
+              View((-1.0, -4.4, 1.9), (0.9, 0.5, 1.0), fov_deg=42.0, roll_deg=-8.0,
                    look=Look(blur_sigma=1.6, jpeg_quality=85)), n_points=12),
     # -- procedural: a brick room corner ----------------------------------------------------
     SynthPair("synthetic-brick-corner", "night", ("illumination",), "brick_corner",
