@@ -153,7 +153,7 @@ def download(url: str, dest_file: str | Path, *, retries: int = 3, timeout: floa
     dest_file = Path(dest_file)
     dest_file.parent.mkdir(parents=True, exist_ok=True)
     part = dest_file.with_name(dest_file.name + ".part")
-    resumed_any = part.exists() and part.stat().st_size > 0
+    resumed_any = False
     last_err: Exception | None = None
     with requests.Session() as session:
         for attempt in range(retries + 1):

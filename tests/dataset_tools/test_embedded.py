@@ -175,6 +175,19 @@ def test_cache_builds_once_reuses_and_repairs(tmp_path, monkeypatch):
     assert sorted(p.name for p in tmp_path.iterdir()) == [root.name]  # no temp folders left
 
 
+def test_cache_folder_comes_from_the_environment(tmp_path, monkeypatch):
+    from hardmatch.embedded import cache_root
+
+    monkeypatch.setenv("HARDMATCH_CACHE", str(tmp_path / "env-cache"))
+    assert cache_root() == tmp_path / "env-cache"
+    monkeypatch.delenv("HARDMATCH_CACHE")
+    assert cache_root() == Path.home() / ".cache" / "hardmatch"
+    monkeypatch.setenv("HARDMATCH_CACHE", str(tmp_path / "env-cache"))
+    _stereo_only(monkeypatch)
+    root = ensure_embedded()
+    assert root.parent == tmp_path / "env-cache" and open_dataset(root).name == "hardmatch-embedded"
+
+
 def test_failed_build_leaves_nothing(tmp_path, monkeypatch):
     _stereo_only(monkeypatch)
     calls = []
