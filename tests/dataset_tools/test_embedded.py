@@ -11,6 +11,8 @@ import numpy as np
 import pytest
 
 import hardmatch.embedded.build as build
+from hardmatch.geometry import FALLBACK_F, symmetric_epipolar_distance
+from hardmatch.metrics import maa, pck_curve
 from hardmatch.dataset import load_gt, open_dataset, read_corresp, select_split
 from hardmatch.embedded import STAMP, ensure_embedded, verify_stamp
 from hardmatch.embedded.camera import Camera, fundamental_from_cameras
@@ -18,21 +20,13 @@ from hardmatch.embedded.pairs import PAIRS as ALL_PAIRS
 from hardmatch.embedded.pairs import StereoPair
 from hardmatch.embedded.sources import load_stereo
 
-FALLBACK_F = np.array([[0.0, 0, 0], [0, 0, -1], [0, 1, 0]])
-
-
 def sym_epipolar(F: np.ndarray, corr: np.ndarray) -> np.ndarray:
-    """(N,) symmetric epipolar distance of (N, 4) rows xA yA xB yB, as the official package."""
-    a = np.c_[corr[:, :2], np.ones(len(corr))]
-    b = np.c_[corr[:, 2:], np.ones(len(corr))]
-    l_B, l_A = a @ F.T, b @ F
-    num = (b * l_B).sum(1) ** 2
-    return np.sqrt(num * (1 / (l_B[:, :2] ** 2).sum(1) + 1 / (l_A[:, :2] ** 2).sum(1)) + 1e-8)
+    """(N,) symmetric epipolar distance of (N, 4) rows xA yA xB yB (the evaluator's own)."""
+    return symmetric_epipolar_distance(corr[:, :2], corr[:, 2:], F)
 
 
 def maa10(F: np.ndarray, corr: np.ndarray) -> float:
-    e = sym_epipolar(F, corr)
-    return float(np.mean([np.mean(e <= t) for t in range(11)]))
+    return maa(pck_curve(sym_epipolar(F, corr)), 10)
 
 
 def gt_json(root: Path, key: str) -> dict:
