@@ -3,7 +3,8 @@
 Importing the package has no side effects: no torch, no device choice, no disk, no network,
 no logging set-up. ``hardmatch.evaluate`` is loaded on first use.
 """
-from __future__ import annotations
+# No `from __future__ import annotations` here: it would bind the name `annotations` in this
+# package and shadow the submodule hardmatch.annotations in `from hardmatch import annotations`.
 
 __version__ = "0.1.0"
 __all__ = ["__version__", "evaluate"]
