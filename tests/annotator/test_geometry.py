@@ -1,0 +1,62 @@
+"""Leave-one-out F errors and epipolar lines on exact synthetic geometry and a real pair."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from annotator import geometry as G
+
+
+def _two_view(n, seed=0):
+    rng = np.random.default_rng(seed)
+    X = np.c_[rng.uniform(-2, 2, (n, 2)), rng.uniform(4, 8, n)]
+    K = np.array([[800, 0, 640], [0, 800, 480], [0, 0, 1.0]])
+    a = 0.3
+    R = np.array([[np.cos(a), 0, np.sin(a)], [0, 1, 0], [-np.sin(a), 0, np.cos(a)]])
+    t = np.array([-1.0, 0.2, 0.3])
+    xa = (K @ X.T).T
+    xb = (K @ (R @ X.T + t[:, None])).T
+    return np.c_[xa[:, :2] / xa[:, 2:], xb[:, :2] / xb[:, 2:]]
+
+
+@pytest.mark.parametrize("n", [8, 9, 20])
+def test_loo_errors_vanish_on_exact_data_and_flag_an_outlier(n):
+    pts = _two_view(n)
+    e = G.leave_one_out_errors(pts)
+    assert e.shape == (n,) and e.max() < 1e-3
+    bad = pts.copy()
+    bad[3, 3] += 40.0  # across the (mostly horizontal) epipolar lines
+    e = G.leave_one_out_errors(bad)
+    assert G.error_band(e.max()) == "outlier"
+    if n >= 12:  # with few points the outlier spoils every other fit too; with more it stands out
+        assert np.argmax(e) == 3 and np.median(e) < 2.0
+
+
+def test_loo_needs_eight_points_and_fit_needs_seven():
+    assert G.leave_one_out_errors(_two_view(7)) is None
+    assert len(G.fit_fundamental(_two_view(6))) == 0
+    Fs = G.fit_fundamental(_two_view(7))
+    assert 1 <= len(Fs) <= 3 and min(G.epipolar_errors(F, _two_view(7)).max() for F in Fs) < 1e-6
+
+
+def test_epipolar_line_and_clip():
+    pts = _two_view(12)
+    (F,) = G.fit_fundamental(pts)
+    l = G.epipolar_line(F, "A", *pts[0, :2])
+    assert abs(l @ np.r_[pts[0, 2:], 1]) / np.hypot(*l[:2]) < 1e-6
+    seg = G.clip_line(np.array([0.0, 1.0, -50.0]), (200, 100))  # v = 50
+    assert sorted(seg) == [(0.0, 50.0), (200.0, 50.0)]
+    assert G.clip_line(np.array([0.0, 1.0, -500.0]), (200, 100)) is None
+
+
+def test_loo_on_a_real_pair(adelaide_root):
+    from hardmatch.dataset import read_corresp
+
+    pts = read_corresp(adelaide_root / "adelaidermf" / "barrsmith" / "corresp.txt").astype(np.float64)[:28]
+    e = G.leave_one_out_errors(pts)
+    assert np.median(e) < 3.0  # hand-clicked GT is consistent to a few pixels
+
+
+def test_bands():
+    cfg = G.CheckCfg()
+    assert [G.error_band(v, cfg) for v in (None, 0.5, 3, 7, 50)] == ["none", "good", "warn", "bad", "outlier"]
