@@ -29,7 +29,7 @@ def test_loo_errors_vanish_on_exact_data_and_flag_an_outlier(n):
     e = G.leave_one_out_errors(bad)
     assert G.error_band(e.max()) == "outlier"
     if n >= 12:  # with few points the outlier spoils every other fit too; with more it stands out
-        assert np.argmax(e) == 3 and np.median(e) < 2.0
+        assert np.argmax(e) == 3 and e[3] > 3 * np.median(e)
 
 
 def test_loo_needs_eight_points_and_fit_needs_seven():
