@@ -1,0 +1,57 @@
+"""What a label or verify session works on: pairs given as a candidate list, an official-layout
+pair folder, a dataset root, or two image paths (pure path logic; no image is decoded here)."""
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass
+from pathlib import Path
+
+from hardmatch.annotations import check_pair_id
+from hardmatch.dataset import discover_pairs
+from hardmatch.errors import DatasetError
+
+
+@dataclass(frozen=True)
+class PairSource:
+    """One pair to annotate: its id, the two original images and, for an official pair
+    folder, the GT file ``corresp.txt`` (pixels of those images)."""
+
+    pair_id: str
+    path_A: Path
+    path_B: Path
+    gt: Path | None = None
+
+
+def _slug(s: str) -> str:
+    return re.sub(r"[^A-Za-z0-9_.()+,@-]+", "-", s).strip("-.") or "x"
+
+
+def from_folder(d: str | Path) -> PairSource:
+    """An official-layout pair folder ``<category>/<pair>/`` (``A.jpg``, ``B.jpg``, optional
+    ``corresp.txt``); its id is ``<category>/<pair>``."""
+    d = Path(d).resolve()
+    for name in ("A.jpg", "B.jpg"):
+        if not (d / name).is_file():
+            raise DatasetError(f"not a pair folder: {name} is missing", d)
+    gt = d / "corresp.txt"
+    return PairSource(pair_id=f"{_slug(d.parent.name)}/{_slug(d.name)}", path_A=d / "A.jpg", path_B=d / "B.jpg",
+                      gt=gt if gt.is_file() else None)
+
+
+def from_images(path_A: str | Path, path_B: str | Path, pair_id: str | None = None) -> PairSource:
+    """Two image files; the id defaults to ``local/<stem A>__<stem B>``."""
+    a, b = Path(path_A).resolve(), Path(path_B).resolve()
+    for p in (a, b):
+        if not p.is_file():
+            raise DatasetError("image is missing", p)
+    pid = pair_id or f"local/{_slug(a.stem)}__{_slug(b.stem)}"
+    try:
+        check_pair_id(pid)
+    except ValueError as e:
+        raise DatasetError(str(e)) from None
+    return PairSource(pair_id=pid, path_A=a, path_B=b)
+
+
+def from_dataset(root: str | Path) -> list[PairSource]:
+    """Every pair folder of a dataset in the official layout that has ``A.jpg`` and ``B.jpg``."""
+    return [from_folder(p.dir) for p in discover_pairs(root) if (p.dir / "A.jpg").is_file() and (p.dir / "B.jpg").is_file()]
