@@ -1,0 +1,158 @@
+"""Drive the annotator GUI under Xvfb + openbox with xdotool (recipe: shared/docs/gui-testing.md).
+
+``xsession`` starts one X server and window manager per test session; ``App`` starts
+``python -m hardmatch annotate ...`` as a user would, waits for its ``window ready`` log line
+and clicks / types at canvas pixels (the canvas is shown 1:1, so canvas pixel (j, i) is screen
+pixel (rx + j, ry + i)).
+"""
+from __future__ import annotations
+
+import os
+import re
+import shutil
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+REPO = Path(__file__).resolve().parents[2]
+TOOLS = ("Xvfb", "xdotool", "openbox", "import")
+
+
+def gui_skip_reason() -> str | None:
+    missing = [t for t in TOOLS if shutil.which(t) is None]
+    if missing:
+        return f"GUI test tools missing: {', '.join(missing)} (apt-get install xvfb xdotool imagemagick openbox)"
+    try:
+        import cv2
+    except ImportError:
+        return "cv2 is not installed"
+    if not cv2.currentUIFramework():
+        return "cv2 is a headless build (install opencv-contrib-python, the GUI build)"
+    return None
+
+
+@pytest.fixture(scope="session")
+def xsession():
+    reason = gui_skip_reason()
+    if reason:
+        pytest.skip(reason)
+    tmp = Path(tempfile.mkdtemp(prefix="hm-xvfb-"))
+    dfile = open(tmp / "display", "w")
+    xvfb = subprocess.Popen(["Xvfb", "-displayfd", str(dfile.fileno()), "-screen", "0", "1280x1024x24",
+                             "-nolisten", "tcp"], pass_fds=(dfile.fileno(),), stderr=subprocess.DEVNULL)
+    t0 = time.monotonic()
+    while not (tmp / "display").read_text().strip():
+        if time.monotonic() - t0 > 20 or xvfb.poll() is not None:
+            xvfb.kill()
+            pytest.skip("Xvfb did not start")
+        time.sleep(0.05)
+    env = dict(os.environ, DISPLAY=":" + (tmp / "display").read_text().strip())
+    wm = subprocess.Popen(["openbox"], env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    time.sleep(0.5)
+    yield env
+    for p in (wm, xvfb):
+        p.terminate()
+        try:
+            p.wait(5)
+        except subprocess.TimeoutExpired:
+            p.kill()
+    dfile.close()
+    shutil.rmtree(tmp, ignore_errors=True)
+
+
+def xdo(env, *args: str) -> str:
+    return subprocess.run(["xdotool", *args], env=env, check=True, capture_output=True, text=True, timeout=30).stdout
+
+
+def wait_for(pred, timeout: float = 15.0, what: str = "condition"):
+    t0 = time.monotonic()
+    while True:
+        v = pred()
+        if v:
+            return v
+        if time.monotonic() - t0 > timeout:
+            raise AssertionError(f"timed out waiting for {what}")
+        time.sleep(0.05)
+
+
+class App:
+    """One run of ``hardmatch annotate MODE ...`` in the X session."""
+
+    def __init__(self, env: dict, title: str, *args: str, log_dir: Path):
+        self.env = dict(env)
+        self.env["PYTHONPATH"] = str(REPO) + os.pathsep + self.env.get("PYTHONPATH", "")
+        self.title = title
+        log_dir.mkdir(parents=True, exist_ok=True)
+        self.log_file = log_dir / f"app-{time.monotonic_ns()}.log"
+        self._log = open(self.log_file, "w")
+        self.proc = subprocess.Popen([sys.executable, "-m", "hardmatch", "-v", "annotate", *args], cwd=REPO,
+                                     env=self.env, stdout=self._log, stderr=subprocess.STDOUT)
+        try:
+            m = wait_for(lambda: self._ready(), 30, f"{title} window ready (log: {self.log_file})")
+        except AssertionError:
+            self.kill()
+            raise
+        self.rx, self.ry, self.rw, self.rh = (int(v) for v in m.groups())
+        self.wid = xdo(self.env, "search", "--sync", "--onlyvisible", "--name", f"^{title}$").split()[0]
+
+    def _ready(self):
+        if self.proc.poll() is not None:
+            raise AssertionError(f"app exited {self.proc.returncode}:\n{self.log()}")
+        return re.search(r"window ready: rect=(-?\d+),(-?\d+),(\d+),(\d+)", self.log())
+
+    def log(self) -> str:
+        return self.log_file.read_text()
+
+    def move(self, j: int, i: int) -> None:
+        xdo(self.env, "mousemove", "--sync", str(self.rx + j), str(self.ry + i))
+
+    def click(self, j: int, i: int, button: int = 1) -> None:
+        self.move(j, i)
+        xdo(self.env, "click", str(button))
+
+    def drag(self, a: tuple[int, int], b: tuple[int, int]) -> None:
+        self.move(*a)
+        xdo(self.env, "mousedown", "1")
+        self.move((a[0] + b[0]) // 2, (a[1] + b[1]) // 2)
+        self.move(*b)
+        xdo(self.env, "mouseup", "1")
+
+    def key(self, *names: str) -> None:
+        for n in names:
+            xdo(self.env, "key", "--window", self.wid, n)
+            time.sleep(0.03)
+
+    def screenshot(self, path: Path) -> np.ndarray:
+        """The canvas as painted on screen (BGR), also saved to ``path`` (and copied to
+        $HARDMATCH_SCREENSHOTS when set, for looking at)."""
+        import cv2
+
+        time.sleep(0.3)
+        subprocess.run(["import", "-window", "root", str(path)], env=self.env, check=True, timeout=30)
+        out = os.environ.get("HARDMATCH_SCREENSHOTS")
+        if out:
+            Path(out).mkdir(parents=True, exist_ok=True)
+            shutil.copy(path, Path(out) / path.name)
+        img = cv2.imread(str(path))
+        return img[self.ry:self.ry + self.rh, self.rx:self.rx + self.rw]
+
+    def quit(self, timeout: float = 20) -> int:
+        self.key("q")
+        try:
+            rc = self.proc.wait(timeout)
+        finally:
+            subprocess.run(["xdotool", "keyup", "q"], env=self.env, capture_output=True)
+            self._log.close()
+        return rc
+
+    def kill(self) -> None:
+        if self.proc.poll() is None:
+            self.proc.send_signal(signal.SIGKILL)
+            self.proc.wait(10)
+        self._log.close()
