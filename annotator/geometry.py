@@ -87,8 +87,29 @@ def epipolar_errors(F: np.ndarray, pts: np.ndarray) -> np.ndarray:
     return np.where(np.isfinite(e), e, np.inf)
 
 
+def trimmed_fit(pts: np.ndarray, *, floor_px: float = 2.0) -> list[np.ndarray]:
+    """:func:`fit_fundamental`, then refits without the worst point while its error exceeds
+    ``max(3 x median error, floor_px)`` (at most a quarter of the points are dropped, and at
+    least 8 are kept). One wrong click then no longer drags the fit, so it is not blamed on
+    its neighbours."""
+    pts = np.asarray(pts, dtype=np.float64).reshape(-1, 4)
+    Fs = fit_fundamental(pts)
+    keep = np.ones(len(pts), dtype=bool)
+    for _ in range(len(pts) // 4):
+        if len(Fs) != 1 or keep.sum() <= MIN_POINTS_F:
+            break
+        e = np.where(keep, epipolar_errors(Fs[0], pts), -np.inf)
+        worst = int(np.argmax(e))
+        if e[worst] <= max(3.0 * float(np.median(e[keep])), floor_px):
+            break
+        keep[worst] = False
+        Fs = fit_fundamental(pts[keep]) or Fs
+    return Fs
+
+
 def leave_one_out_errors(pts: np.ndarray) -> np.ndarray | None:
-    """(N,) error of each correspondence under F fitted to all the others (pixels).
+    """(N,) error of each correspondence under F fitted to all the others (pixels), each fit
+    trimmed of the others' gross errors (:func:`trimmed_fit`).
 
     None below :data:`MIN_POINTS_F` points. With exactly 8 points each fit uses the 7-point
     algorithm, which can give up to three matrices: the smallest error over them is reported
@@ -101,7 +122,7 @@ def leave_one_out_errors(pts: np.ndarray) -> np.ndarray | None:
     keep = np.ones(n, dtype=bool)
     for i in range(n):
         keep[i] = False
-        Fs = fit_fundamental(pts[keep])
+        Fs = trimmed_fit(pts[keep])
         keep[i] = True
         if Fs:
             out[i] = min(float(epipolar_errors(F, pts[i : i + 1])[0]) for F in Fs)

@@ -735,7 +735,7 @@ class VerifyScreen(PairScreen):
         return [(t.gt_A[0], t.gt_A[1], COLORS["gt"], "")] if t and side == "A" else []
 
     def overlay(self, img):
-        self.draw_marks(img, "A", self.views["A"])
+        self.draw_marks(img, "A", self.views["A"], r=9)
 
     def pan_keys(self):
         keys = super().pan_keys()

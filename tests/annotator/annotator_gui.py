@@ -156,3 +156,15 @@ class App:
             self.proc.send_signal(signal.SIGKILL)
             self.proc.wait(10)
         self._log.close()
+
+
+def spread_rows(gt: np.ndarray, k: int, min_px: float) -> list[int]:
+    """k GT rows at least min_px apart in both images (so a click never grabs an earlier point)."""
+    rows: list[int] = []
+    for r in range(len(gt)):
+        if all(np.hypot(*(gt[r, :2] - gt[q, :2])) > min_px and np.hypot(*(gt[r, 2:] - gt[q, 2:])) > min_px
+               for q in rows):
+            rows.append(r)
+        if len(rows) == k:
+            return rows
+    raise AssertionError("not enough spread GT points")

@@ -9,25 +9,13 @@ import numpy as np
 import pytest
 
 from annotator import viewport as V
-from annotator_gui import App, wait_for
+from annotator_gui import App, spread_rows, wait_for
 from hardmatch import annotations as an
 from hardmatch.dataset import read_corresp
 
 pytestmark = pytest.mark.gui
 CANVAS = (1200, 800)
 STATUS_H = 66  # annotator.view.ViewCfg.status_h
-
-
-def spread_rows(gt: np.ndarray, k: int, min_px: float) -> list[int]:
-    """k GT rows at least min_px apart in both images (so a click never grabs an earlier point)."""
-    rows: list[int] = []
-    for r in range(len(gt)):
-        if all(np.hypot(*(gt[r, :2] - gt[q, :2])) > min_px and np.hypot(*(gt[r, 2:] - gt[q, 2:])) > min_px
-               for q in rows):
-            rows.append(r)
-        if len(rows) == k:
-            return rows
-    raise AssertionError("not enough spread GT points")
 
 
 class Session:

@@ -1,0 +1,84 @@
+"""Non-GUI commands as a user runs them: export, import-wxbs, human-baseline; GUI start-up errors."""
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from hardmatch import annotations as an
+from hardmatch.dataset import read_corresp
+
+
+@pytest.fixture
+def pair(adelaide_root):
+    return adelaide_root / "adelaidermf" / "boxesandbooks"  # A/B 2000 x 1500, A_lr/B_lr 1024 x 768
+
+
+def test_import_wxbs_then_export(cli, pair, tmp_path):
+    gt = read_corresp(pair / "corresp.txt").astype(np.float64)[:12]
+    corrs = an.write_wxbs_corrs(tmp_path / "corrs.txt", gt, convention="center")
+    ann = tmp_path / "ann"
+    p = cli("annotate", "import-wxbs", str(corrs), "--images", str(pair / "A.jpg"), str(pair / "B.jpg"),
+            "--pair-id", "boxes/p1", "--annotator", "erin", "--annotations", str(ann), "--wxbs-convention", "center",
+            check=True)
+    f = an.annotation_path(ann, "boxes/p1", "erin")
+    assert p.stdout.strip() == str(f)
+    a = an.load_annotation(f)
+    np.testing.assert_allclose(a.points, gt, atol=1e-6)
+    assert a.image_A.size == (2000, 1500) and len(a.image_A.sha256) == 64
+    # a second import does not overwrite
+    p = cli("annotate", "import-wxbs", str(corrs), "--images", str(pair / "A.jpg"), str(pair / "B.jpg"),
+            "--pair-id", "boxes/p1", "--annotator", "erin", "--annotations", str(ann))
+    assert p.returncode == 1 and "not overwriting" in p.stderr
+    out = tmp_path / "out"
+    cli("annotate", "export", str(f), "--out", str(out), "--lr", str(pair / "A_lr.jpg"), str(pair / "B_lr.jpg"),
+        "--wxbs", check=True)
+    np.testing.assert_allclose(read_corresp(out / "corresp.txt"), gt, atol=1e-4)
+    # the reduced GT of the official files, reproduced from the full-size clicks
+    np.testing.assert_allclose(read_corresp(out / "corresp_lr.txt"),
+                               read_corresp(pair / "corresp_lr.txt")[:12], atol=2e-3)
+    np.testing.assert_allclose(an.read_wxbs_corrs(out / "corrs.txt"), gt, atol=1e-5)
+
+
+def test_import_wxbs_rejects_points_outside(cli, pair, tmp_path):
+    corrs = tmp_path / "corrs.txt"
+    corrs.write_text("10 10 3000 10\n")
+    p = cli("annotate", "import-wxbs", str(corrs), "--images", str(pair / "A.jpg"), str(pair / "B.jpg"),
+            "--annotator", "erin", "--annotations", str(tmp_path / "ann"))
+    assert p.returncode == 1 and "outside image B" in p.stderr and str(corrs) in p.stderr
+
+
+def test_bad_inputs_give_clear_errors(cli, tmp_path):
+    p = cli("annotate", "export", str(tmp_path / "nope.json"), "--out", str(tmp_path))
+    assert p.returncode == 1 and "nope.json" in p.stderr and "missing" in p.stderr
+    p = cli("human-baseline", "--annotations", str(tmp_path))
+    assert p.returncode == 2 and "no verify trials" in p.stderr
+    bad = tmp_path / "verify" / "zed.jsonl"
+    bad.parent.mkdir()
+    bad.write_text('{"schema": "hardmatch.verify/1", "pair_id": "a/b"}\n')
+    p = cli("human-baseline", "--annotations", str(tmp_path))
+    assert p.returncode == 1 and f"{bad}:1" in p.stderr
+    p = cli("annotate", "label", "--images", str(tmp_path / "a.jpg"), str(tmp_path / "b.jpg"),
+            "--annotations", str(tmp_path), "--annotator", "bad id")
+    assert p.returncode == 2 and "bad annotator id" in p.stderr
+
+
+def test_human_baseline_table_and_lr_units(cli, pair, tmp_path):
+    ds = tmp_path / "ds" / "boxes"
+    ds.mkdir(parents=True)
+    (ds / "p1").symlink_to(pair)
+    for k, (err, who) in enumerate([(0.5, "ann1"), (2.0, "ann1"), (4.0, "ann2"), (30.0, "ann2")]):
+        an.append_verify(tmp_path / "a", an.VerifyTrial(pair_id="boxes/p1", annotator=who, point_id=k, gt_B=(100.0, 100.0),
+                                                        click_B=(100.0 + err, 100.0), error_px=err, time_s=2.0 + k,
+                                                        zoom=1.0, time="2026-01-01T00:00:00+00:00"))
+    p = cli("human-baseline", "--annotations", str(tmp_path / "a"), "--out", str(tmp_path / "o"), check=True)
+    rows = {ln.split()[0]: ln.split() for ln in p.stdout.splitlines()[1:] if ln and not ln.startswith("-")}
+    assert set(rows) >= {"ann1", "ann2", "all"}
+    assert rows["all"][1] == "4" and float(rows["all"][2]) == pytest.approx(3.0)  # median of 0.5, 2, 4, 30
+    js = json.loads((tmp_path / "o" / "human_baseline.json").read_text())
+    assert js["pck_curve"][:5] == [0.0, 0.25, 0.5, 0.5, 0.75]
+    p = cli("human-baseline", "--annotations", str(tmp_path / "a"), "--dataset", str(tmp_path / "ds"),
+            "--annotator", "ann2", "--out", str(tmp_path / "o2"), check=True)
+    js = json.loads((tmp_path / "o2" / "human_baseline.json").read_text())
+    assert js["unit"] == "px of B_lr" and js["table"][0]["median_px"] == pytest.approx(17.0 * 1024 / 2000)

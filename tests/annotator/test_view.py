@@ -1,0 +1,96 @@
+"""The OpenCV view without a window: painting, pyramid sampling, files written per event."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+cv2 = pytest.importorskip("cv2")
+
+from annotator import pairs as P  # noqa: E402
+from annotator import view as W  # noqa: E402
+from annotator import viewport as V  # noqa: E402
+from hardmatch import annotations as an  # noqa: E402
+from hardmatch.dataset import read_corresp  # noqa: E402
+from hardmatch.errors import DatasetError, MissingExtraError  # noqa: E402
+from annotator_gui import spread_rows  # noqa: E402
+
+CFG = W.ViewCfg(canvas=(1000, 700))
+
+
+@pytest.fixture
+def pair(adelaide_root):
+    return P.from_folder(adelaide_root / "adelaidermf" / "barrsmith")
+
+
+def test_check_gui_messages(monkeypatch):
+    monkeypatch.setattr(cv2, "currentUIFramework", lambda: "")
+    with pytest.raises(MissingExtraError, match="opencv-contrib-python"):
+        W.check_gui()
+
+
+def test_pane_render_samples_the_right_pixels():
+    rng = np.random.default_rng(0)
+    img = rng.integers(0, 255, (300, 400, 3), dtype=np.uint8)
+    pi = W.PaneImage(img)
+    v = V.View(rect=V.Rect(0, 0, 50, 40), size=(400, 300), zoom=1.0, ox=17.0, oy=9.0)
+    np.testing.assert_array_equal(pi.render(v, False), img[9:49, 17:67])
+    v4 = V.View(rect=V.Rect(0, 0, 40, 40), size=(400, 300), zoom=4.0, ox=100.0, oy=50.0)
+    out = pi.render(v4, False)
+    for j, i in ((0, 0), (3, 3), (4, 0), (39, 21)):
+        x, y = v4.pixel_to_image(j, i)
+        np.testing.assert_array_equal(out[i, j], img[int(y), int(x)])
+    assert pi.render(v, True).shape == (40, 50, 3)  # CLAHE copy built on demand
+
+
+def test_label_screen_events_files_and_paint(pair, tmp_path):
+    gt = read_corresp(pair.gt).astype(np.float64)
+    gt = gt[spread_rows(gt, 14, 40.0)]
+    scr = W.LabelScreen([pair], tmp_path, "alice", CFG)
+    for k, r in enumerate(gt):
+        if k == 5:
+            r = r + [0, 0, 0, 60.0]  # one wrong click
+        scr.emit({"type": "click", "side": "A", "x": r[0], "y": r[1]})
+        scr.emit({"type": "click", "side": "B", "x": r[2], "y": r[3]})
+    f = an.annotation_path(tmp_path, pair.pair_id, "alice")
+    assert an.load_annotation(f).points.shape == (14, 4)
+    loo, F = scr.checks()
+    assert int(np.argmax(loo)) == 5 and F is not None
+    assert np.median(loo) < 2.0  # the wrong click is not blamed on the others
+    assert "OUTLIERS: [5" in scr.status_lines()[1][0]
+    scr.emit({"type": "click", "side": "A", "x": 300.0, "y": 200.0})  # pending
+    scr.cursor = (700, 300)
+    img = scr.compose().copy()
+    red = (img[..., 2] > 230) & (img[..., 1] < 60) & (img[..., 0] < 60)
+    magenta = (img[..., 0] > 230) & (img[..., 1] < 80) & (img[..., 2] > 230)
+    epi = np.all(np.abs(img.astype(int) - W.COLORS["epi"]) < 30, axis=2)
+    assert red.sum() > 20 and magenta.sum() > 50 and epi[:, 500:].sum() > 100
+    # the events replay to the saved file
+    from annotator import state as S
+
+    st = S.replay(S.initial_state((909, 682), (909, 682)), an.read_events(an.event_log_of(f)))
+    np.testing.assert_array_equal(st.array(), an.load_annotation(f).points)
+
+
+def test_label_screen_starts_from_an_existing_file(pair, tmp_path):
+    f = an.annotation_path(tmp_path, pair.pair_id, "bob")
+    a = an.Annotation(pair_id=pair.pair_id, annotator="bob", image_A=an.ImageInfo("A.jpg", 909, 682),
+                      image_B=an.ImageInfo("B.jpg", 909, 682), points=[[1, 2, 3, 4]], point_ids=[7], status="done")
+    an.save_annotation(f, a)
+    scr = W.LabelScreen([pair], tmp_path, "bob", CFG)
+    assert scr.state.ids().tolist() == [7] and scr.state.status == "done"
+    assert an.read_events(an.event_log_of(f))[0]["points"][0]["id"] == 7
+    an.save_annotation(f, an.Annotation(pair_id=pair.pair_id, annotator="eve", image_A=an.ImageInfo("A.jpg", 10, 10),
+                                        image_B=an.ImageInfo("B.jpg", 10, 10)))
+    an.event_log_of(f).unlink()
+    with pytest.raises(DatasetError, match="another size"):
+        W.LabelScreen([pair], tmp_path, "bob", CFG)
+
+
+def test_triage_screen_paints_a_placeholder_for_a_missing_image(tmp_path, adelaide_root):
+    from annotator import triage as T
+
+    good = adelaide_root / "adelaidermf" / "barrsmith"
+    cands = [T.Candidate("c/1", "c", "viewpoint", good / "A.jpg", tmp_path / "missing.jpg")]
+    scr = W.TriageScreen(T.start(cands, "dora", []), tmp_path, CFG)
+    img = scr.compose()
+    assert img[:600, 500:].std() > 5 and "c/1" in scr.status_lines()[0][0]
