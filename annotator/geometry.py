@@ -107,26 +107,73 @@ def trimmed_fit(pts: np.ndarray, *, floor_px: float = 2.0) -> list[np.ndarray]:
     return Fs
 
 
-def leave_one_out_errors(pts: np.ndarray) -> np.ndarray | None:
+def leave_one_out_errors(pts: np.ndarray, *, floor_px: float = 2.0) -> np.ndarray | None:
     """(N,) error of each correspondence under F fitted to all the others (pixels), each fit
-    trimmed of the others' gross errors (:func:`trimmed_fit`).
+    trimmed of the others' gross errors as :func:`trimmed_fit` does.
 
     None below :data:`MIN_POINTS_F` points. With exactly 8 points each fit uses the 7-point
     algorithm, which can give up to three matrices: the smallest error over them is reported
-    (an optimistic error, so a flagged point is certainly inconsistent)."""
+    (an optimistic error, so a flagged point is certainly inconsistent). From 9 points on, the
+    N fits are solved together (one Hartley normalisation of all points, a batched 9 x 9
+    eigen-solve per trimming round): a few milliseconds for 28 points."""
     pts = np.asarray(pts, dtype=np.float64).reshape(-1, 4)
     n = len(pts)
     if n < MIN_POINTS_F:
         return None
-    out = np.full(n, np.inf)
-    keep = np.ones(n, dtype=bool)
-    for i in range(n):
-        keep[i] = False
-        Fs = trimmed_fit(pts[keep])
-        keep[i] = True
-        if Fs:
-            out[i] = min(float(epipolar_errors(F, pts[i : i + 1])[0]) for F in Fs)
-    return out
+    if n == MIN_POINTS_F:
+        out = np.full(n, np.inf)
+        for i in range(n):
+            Fs = fit_fundamental(np.delete(pts, i, axis=0))
+            if Fs:
+                out[i] = min(float(epipolar_errors(F, pts[i : i + 1])[0]) for F in Fs)
+        return out
+    hA, TA = _normalize(pts[:, :2])
+    hB, TB = _normalize(pts[:, 2:])
+    M = _design(hA, hB)  # (n, 9)
+    outer = M[:, :, None] * M[:, None, :]  # (n, 9, 9): fit k solves sum over its points
+    keep = ~np.eye(n, dtype=bool)  # row k: the points of fit k
+    F = _batched_fit(keep, outer, TA, TB)  # (n, 3, 3)
+    E = _batched_errors(F, pts)  # (n fits, n points)
+    rows = np.arange(n)
+    for _ in range(n // 4):
+        cnt = keep.sum(axis=1)
+        En = np.where(keep, E, -np.inf)
+        worst = np.argmax(En, axis=1)
+        srt = np.sort(np.where(keep, E, np.inf), axis=1)
+        med = 0.5 * (srt[rows, (cnt - 1) // 2] + srt[rows, cnt // 2])  # per-row median
+        drop = (En[rows, worst] > np.maximum(3.0 * med, floor_px)) & (cnt > MIN_POINTS_F)
+        drop &= cnt > (n - 1) - (n - 1) // 4  # at most a quarter dropped
+        if not drop.any():
+            break
+        k = np.flatnonzero(drop)
+        keep[k, worst[k]] = False
+        F[k] = _batched_fit(keep[k], outer, TA, TB)  # refit only the fits that changed
+        E[k] = _batched_errors(F[k], pts)
+    return E[rows, rows]
+
+
+def _batched_fit(keep: np.ndarray, outer: np.ndarray, TA: np.ndarray, TB: np.ndarray) -> np.ndarray:
+    """F (k, 3, 3) of the 8-point least-squares fits to the point sets ``keep[k]`` (rank 2,
+    unit norm, pixels)."""
+    A = (keep.astype(np.float64) @ outer.reshape(len(outer), 81)).reshape(-1, 9, 9)
+    _, vecs = np.linalg.eigh(A)
+    F = vecs[:, :, 0].reshape(-1, 3, 3)
+    U, S, Vt = np.linalg.svd(F)
+    S[:, 2] = 0.0
+    F = TB.T @ ((U * S[:, None, :]) @ Vt) @ TA
+    return F / np.linalg.norm(F, axis=(1, 2), keepdims=True)
+
+
+def _batched_errors(F: np.ndarray, pts: np.ndarray) -> np.ndarray:
+    """(k, n) symmetric epipolar distances of every point under every F of (k, 3, 3)."""
+    xA = np.hstack([pts[:, :2], np.ones((len(pts), 1))])
+    xB = np.hstack([pts[:, 2:], np.ones((len(pts), 1))])
+    Fx = xA @ F.transpose(0, 2, 1)  # (k, n, 3): lines in B
+    Ftx = xB @ F  # lines in A
+    num = (Fx * xB).sum(axis=2) ** 2
+    with np.errstate(divide="ignore", invalid="ignore"):
+        e = np.sqrt(num * (1.0 / (Fx[..., 0] ** 2 + Fx[..., 1] ** 2) + 1.0 / (Ftx[..., 0] ** 2 + Ftx[..., 1] ** 2)))
+    return np.where(np.isfinite(e), e, np.inf)
 
 
 def epipolar_line(F: np.ndarray, side: str, x: float, y: float) -> np.ndarray:

@@ -174,8 +174,10 @@ class PairScreen:
         self.magnifier = True
         self.show_help = False
         self.cursor: tuple[int, int] | None = None
-        self._base_key: tuple | None = None
-        self._base: np.ndarray | None = None
+        self._pane_key: dict[str, tuple] = {}
+        self._pane_img: dict[str, np.ndarray] = {}
+        self._status_key: tuple = ()
+        self._status_img: np.ndarray | None = None
 
     # --- panes ---------------------------------------------------------------------------
     def set_images(self, img_A: np.ndarray, img_B: np.ndarray) -> None:
@@ -184,7 +186,7 @@ class PairScreen:
 
     def reset_views(self) -> None:
         self.views = {s: V.fit(self.rects[k], self.images[s].size) for k, s in enumerate("AB")}
-        self._base_key = None
+        self._pane_key = {}
 
     def pane_at(self, j: int, i: int) -> str | None:
         for k, s in enumerate("AB"):
@@ -236,15 +238,16 @@ class PairScreen:
 
     # --- painting ------------------------------------------------------------------------
     def compose(self) -> np.ndarray:
-        """Paint the whole canvas for the current state (the redraw measured in benchmarks)."""
-        key = (self.clahe,) + tuple((v.zoom, v.ox, v.oy) for v in self.views.values())
-        if key != self._base_key:
-            base = np.full_like(self.canvas, 20)
-            for k, s in enumerate("AB"):
-                r = self.rects[k]
-                base[r.y:r.y + r.h, r.x:r.x + r.w] = self.images[s].render(self.views[s], self.clahe)
-            self._base, self._base_key = base, key
-        np.copyto(self.canvas, self._base)
+        """Paint the whole canvas for the current state (the redraw measured in benchmarks).
+        Each pane's image is cached until its view or the contrast mode changes."""
+        for k, s in enumerate("AB"):
+            v = self.views[s]
+            key = (self.clahe, v.zoom, v.ox, v.oy, v.rect)
+            if self._pane_key.get(s) != key:
+                self._pane_img[s] = self.images[s].render(v, self.clahe)
+                self._pane_key[s] = key
+            r = self.rects[k]
+            self.canvas[r.y:r.y + r.h, r.x:r.x + r.w] = self._pane_img[s]
         self.overlay(self.canvas)
         act = self._active()
         if self.magnifier and act is not None:
@@ -296,12 +299,17 @@ class PairScreen:
         return []
 
     def draw_status(self) -> None:
+        """The status strip; painted again only when its text changes."""
         r = self.rects[2]
-        self.canvas[r.y:r.y + r.h, r.x:r.x + r.w] = COLORS["bg"]
         zooms = f"zoom A {self.views['A'].zoom:.3g}  B {self.views['B'].zoom:.3g}" + ("  CLAHE" if self.clahe else "")
-        lines = self.status_lines() + [(zooms + "   h: help", COLORS["dim"])]
-        for k, (s, color) in enumerate(lines[:3]):
-            text(self.canvas, s, r.x + 8, r.y + 18 + 20 * k, color, outline=False)
+        lines = tuple(self.status_lines()) + ((zooms + "   h: help", COLORS["dim"]),)
+        if lines != self._status_key:
+            strip = np.empty((r.h, r.w, 3), np.uint8)
+            strip[:] = COLORS["bg"]
+            for k, (s, color) in enumerate(lines[:3]):
+                text(strip, s, 8, 18 + 20 * k, color, outline=False)
+            self._status_img, self._status_key = strip, lines
+        self.canvas[r.y:r.y + r.h, r.x:r.x + r.w] = self._status_img
 
     def draw_help(self) -> None:
         lines = self.help_lines + ("+ / - zoom at cursor, 1: 1:1, 0: fit", "c: contrast (CLAHE), m: magnifier",
@@ -401,9 +409,7 @@ class LabelScreen(PairScreen):
         self.index = -1
         self.drag: tuple[int, str, float, float] | None = None  # point id, side, x, y
         self.hover: tuple[int, str] | None = None
-        self._loo_key = None
-        self._loo: np.ndarray | None = None
-        self._F: np.ndarray | None = None
+        self._checks: dict[tuple, tuple[np.ndarray | None, np.ndarray | None]] = {}
         self.open_pair(start_index)
 
     # --- session and files -----------------------------------------------------------------
@@ -463,14 +469,16 @@ class LabelScreen(PairScreen):
 
     # --- geometry ----------------------------------------------------------------------------
     def checks(self) -> tuple[np.ndarray | None, np.ndarray | None]:
-        """(leave-one-out errors (N,), F_B_from_A) of the current points, cached."""
-        if self._loo_key is not self.state.points:
+        """(leave-one-out errors (N,), F_B_from_A) of the current points. The last few point
+        sets are cached, so undo / redo back and forth costs nothing."""
+        key = self.state.points
+        if key not in self._checks:
             pts = self.state.array()
-            self._loo = G.leave_one_out_errors(pts)
-            Fs = G.fit_fundamental(pts) if len(pts) >= G.MIN_POINTS_F else []
-            self._F = Fs[0] if Fs else None
-            self._loo_key = self.state.points
-        return self._loo, self._F
+            Fs = G.trimmed_fit(pts) if len(pts) >= G.MIN_POINTS_F else []
+            self._checks[key] = (G.leave_one_out_errors(pts), Fs[0] if Fs else None)
+            while len(self._checks) > 16:
+                self._checks.pop(next(iter(self._checks)))
+        return self._checks[key]
 
     # --- painting ------------------------------------------------------------------------------
     def marks(self, side: str):

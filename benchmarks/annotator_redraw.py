@@ -1,0 +1,135 @@
+"""Redraw latency of the label screen per event on a 4000 x 3000 pair (goal: under 16 ms).
+
+The pair is a real one (adelaidermf/barrsmith from ../shared/data) upscaled to 4000 x 3000.
+Each event goes through the screen's own mouse/key handlers, as from the window, then the
+canvas is painted (``compose``). Two times per event: ``redraw`` (compose only) and ``total``
+(handler, including the fsynced event log and atomic file writes of a click, plus compose).
+``cv2.imshow`` is not included (no display here). Writes benchmarks/results/annotator.json.
+
+    HARDMATCH_SHARED=../shared PYTHONPATH=. python benchmarks/annotator_redraw.py
+"""
+from __future__ import annotations
+
+import json
+import os
+import platform
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO))
+
+from annotator import view as W  # noqa: E402
+from annotator.pairs import from_images  # noqa: E402
+from hardmatch.dataset import read_corresp  # noqa: E402
+
+SIZE = (4000, 3000)
+CANVAS = (1600, 900)
+
+
+def main() -> int:
+    shared = Path(os.environ.get("HARDMATCH_SHARED", REPO.parent / "shared"))
+    src = shared / "data" / "adelaidermf" / "adelaidermf" / "barrsmith"
+    if not src.is_dir():
+        print(f"needs the shared data at {shared}", file=sys.stderr)
+        return 2
+    rng = np.random.default_rng(0)
+    load_before = os.getloadavg()[0]  # other work on the machine inflates wall times
+    with tempfile.TemporaryDirectory() as tmp:
+        tmp = Path(tmp)
+        for n in ("A", "B"):
+            img = cv2.imread(str(src / f"{n}.jpg"))
+            cv2.imwrite(str(tmp / f"{n}.jpg"), cv2.resize(img, SIZE, interpolation=cv2.INTER_CUBIC),
+                        [cv2.IMWRITE_JPEG_QUALITY, 95])
+        gt = read_corresp(src / "corresp.txt").astype(np.float64)
+        gt *= np.array([SIZE[0] / 909, SIZE[1] / 682] * 2)
+        t0 = time.perf_counter()
+        scr = W.LabelScreen([from_images(tmp / "A.jpg", tmp / "B.jpg", "bench/big")], tmp / "ann", "bench",
+                            W.ViewCfg(canvas=CANVAS))
+        open_s = time.perf_counter() - t0
+        for r in gt[::3][:20]:  # 20 points: the live F check is on
+            scr.emit({"type": "click", "side": "A", "x": r[0], "y": r[1]})
+            scr.emit({"type": "click", "side": "B", "x": r[2], "y": r[3]})
+        scr.compose()
+        t0 = time.perf_counter()
+        scr.clahe = True
+        scr.compose()
+        clahe_first_s = time.perf_counter() - t0
+        scr.clahe = False
+        A, B = scr.rects[0], scr.rects[1]
+
+        def move():
+            j, i = int(rng.integers(A.x, B.x + B.w)), int(rng.integers(0, A.h))
+            scr.on_mouse(cv2.EVENT_MOUSEMOVE, j, i, 0)
+
+        def click():
+            side = "A" if scr.state.pending is None else "B"
+            R = A if side == "A" else B
+            scr.on_mouse(cv2.EVENT_LBUTTONDOWN, int(rng.integers(R.x + 20, R.x + R.w - 20)),
+                         int(rng.integers(20, R.h - 20)), 0)
+
+        def zoom():
+            scr.on_key(ord("+") if rng.random() < 0.5 else ord("-"))
+
+        def pan():
+            scr.on_key(ord("wasd"[int(rng.integers(4))]))
+
+        def undo_redo():
+            scr.on_key(ord("z") if rng.random() < 0.5 else ord("y"))
+
+        kinds = {"mouse_move": move, "click": click, "zoom_key": zoom, "pan_key": pan, "undo_redo": undo_redo}
+        results = {}
+        all_redraw, all_total, all_cpu = [], [], []
+        for name, fn in kinds.items():
+            red, tot, cpu = [], [], []
+            for _ in range(150 if name != "click" else 60):
+                t0 = time.perf_counter()
+                fn()
+                t1 = time.perf_counter()
+                c1 = time.thread_time()
+                scr.compose()
+                c2 = time.thread_time()
+                t2 = time.perf_counter()
+                red.append((t2 - t1) * 1e3)
+                tot.append((t2 - t0) * 1e3)
+                cpu.append((c2 - c1) * 1e3)
+            all_redraw += red
+            all_total += tot
+            all_cpu += cpu
+            results[name] = {"n": len(red), "redraw_ms_median": float(np.median(red)),
+                             "redraw_ms_p99": float(np.percentile(red, 99)),
+                             "redraw_cpu_ms_median": float(np.median(cpu)),
+                             "total_ms_median": float(np.median(tot)), "total_ms_p99": float(np.percentile(tot, 99))}
+        results["all"] = {"n": len(all_redraw), "redraw_ms_median": float(np.median(all_redraw)),
+                          "redraw_ms_p99": float(np.percentile(all_redraw, 99)),
+                          "redraw_cpu_ms_median": float(np.median(all_cpu)),
+                          "total_ms_median": float(np.median(all_total)),
+                          "total_ms_p99": float(np.percentile(all_total, 99))}
+        out = {
+            "benchmark": "annotator_redraw", "image_size": list(SIZE), "canvas": list(CANVAS),
+            "points": len(scr.state.points), "events": results, "open_pair_s": open_s,
+            "clahe_first_toggle_s": clahe_first_s, "goal_ms": 16,
+            "machine": {"cpu": platform.processor() or platform.machine(), "cores": os.cpu_count(),
+                        "python": platform.python_version(), "opencv": cv2.__version__,
+                        "opencv_threads": cv2.getNumThreads(),
+                        "load_average_1min_before": load_before, "load_average_1min_after": os.getloadavg()[0]},
+            "time": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+        }
+    path = REPO / "benchmarks" / "results" / "annotator.json"
+    path.write_text(json.dumps(out, indent=2) + "\n")
+    for k, v in results.items():
+        print(f"{k:11s} redraw median {v['redraw_ms_median']:6.2f} ms  p99 {v['redraw_ms_p99']:6.2f} ms  "
+              f"(cpu {v['redraw_cpu_ms_median']:5.2f})  "
+              f"event+redraw median {v['total_ms_median']:6.2f} ms  p99 {v['total_ms_p99']:6.2f} ms")
+    print(f"open pair {open_s:.2f} s, first CLAHE toggle {clahe_first_s:.2f} s, load average "
+          f"{load_before:.1f} -> {path}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
