@@ -407,6 +407,7 @@ class LabelScreen(PairScreen):
         self.annotator = an.check_annotator(annotator)
         self.import_points = import_points
         self.index = -1
+        self.message = ""
         self.drag: tuple[int, str, float, float] | None = None  # point id, side, x, y
         self.hover: tuple[int, str] | None = None
         self._checks: dict[tuple, tuple[np.ndarray | None, np.ndarray | None]] = {}
@@ -414,40 +415,43 @@ class LabelScreen(PairScreen):
 
     # --- session and files -----------------------------------------------------------------
     def open_pair(self, index: int) -> None:
+        """Open pair ``index``: replay its event log (or start from its annotation file, or an
+        import), log a ``start`` event and save. Everything is read and checked before the
+        screen changes, so a bad pair leaves the current one open."""
         index = min(max(index, 0), len(self.pairs) - 1)
         if index == self.index:
             return
         p = self.pairs[index]
         img_A, img_B = read_image(p.path_A), read_image(p.path_B)
-        self.index, self.pair = index, p
-        self.set_images(img_A, img_B)
-        size_A, size_B = self.images["A"].size, self.images["B"].size
-        self.info_A = an.ImageInfo(str(p.path_A), *size_A, an.file_sha256(p.path_A))
-        self.info_B = an.ImageInfo(str(p.path_B), *size_B, an.file_sha256(p.path_B))
-        self.ann_path = an.annotation_path(self.root, p.pair_id, self.annotator)
-        self.log_path = an.event_log_of(self.ann_path)
+        size_A, size_B = (img_A.shape[1], img_A.shape[0]), (img_B.shape[1], img_B.shape[0])
+        ann_path = an.annotation_path(self.root, p.pair_id, self.annotator)
+        log_path = an.event_log_of(ann_path)
         st = S.initial_state(size_A, size_B)
         start: dict = {"type": "start", "size_A": list(size_A), "size_B": list(size_B)}
-        if self.log_path.exists():
-            events = an.read_events(self.log_path)
+        if log_path.exists():
+            events = an.read_events(log_path)
             try:
                 st = S.replay(st, events)
             except S.EventError as e:
-                raise DatasetError(f"cannot replay the event log: {e}", self.log_path) from None
+                raise DatasetError(f"cannot replay the event log: {e}", log_path) from None
             if (st.size_A, st.size_B) != (size_A, size_B):
                 raise DatasetError(f"the log was made on images of {st.size_A} / {st.size_B}, these are "
-                                   f"{size_A} / {size_B}", self.log_path)
+                                   f"{size_A} / {size_B}", log_path)
             log.info("%s: resumed %d points from %d events", p.pair_id, len(st.points), len(events))
-        elif self.ann_path.exists():
-            old = an.load_annotation(self.ann_path)
+        elif ann_path.exists():
+            old = an.load_annotation(ann_path)
             if (old.image_A.size, old.image_B.size) != (size_A, size_B):
-                raise DatasetError("annotation was made on images of another size", self.ann_path)
-            start["points"] = an.Annotation.to_json(old)["points"]
+                raise DatasetError("annotation was made on images of another size", ann_path)
+            start["points"] = old.to_json()["points"]
             start["status"] = old.status
         elif self.import_points is not None and index == 0:
             start["points"] = [{"id": k, "xA": float(r[0]), "yA": float(r[1]), "xB": float(r[2]), "yB": float(r[3])}
                                for k, r in enumerate(self.import_points)]
-        self.state = st
+        self.info_A = an.ImageInfo(str(p.path_A), *size_A, an.file_sha256(p.path_A))
+        self.info_B = an.ImageInfo(str(p.path_B), *size_B, an.file_sha256(p.path_B))
+        self.index, self.pair, self.ann_path, self.log_path, self.state = index, p, ann_path, log_path, st
+        self.set_images(img_A, img_B)
+        self.drag = self.hover = None
         self.emit(start)
         self.save()
 
@@ -534,6 +538,8 @@ class LabelScreen(PairScreen):
         check = "F check from 8 points" if loo is None else f"median LOO error {np.median(loo):.2f} px"
         line1 = (f"pair {self.index + 1}/{len(self.pairs)}  {self.pair.pair_id}  [{self.annotator}]  "
                  f"status: {st.status}", COLORS["text"])
+        if self.message:
+            line1 = (self.message, COLORS["outlier"])
         line2 = (f"points {n} (target 8-28)   {check}" + (f"   OUTLIERS: {flagged}" if flagged else "")
                  + (f"   next click: {'B' if st.pending[0] == 'A' else 'A'}" if st.pending else ""), color)
         return [line1, line2]
@@ -596,10 +602,14 @@ class LabelScreen(PairScreen):
             self.emit({"type": "nudge", "point_id": pid, "side": side, "dx": dx * step, "dy": dy * step})
         elif k in (K_ENTER, K_RETURN):
             self.emit({"type": "set_status", "status": "in_progress" if st.status == "done" else "done"})
-        elif k == ord("n"):
-            self.open_pair(self.index + 1)
-        elif k == ord("p"):
-            self.open_pair(self.index - 1)
+        elif k in (ord("n"), ord("p")):
+            target = self.index + (1 if k == ord("n") else -1)
+            try:
+                self.open_pair(target)
+                self.message = ""
+            except DatasetError as e:  # a bad pair does not end the session; the current one stays open
+                log.warning("%s", e)
+                self.message = f"cannot open pair {target + 1}: {e}"
         else:
             self.view_key(k)
         return None

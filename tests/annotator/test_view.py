@@ -94,3 +94,17 @@ def test_triage_screen_paints_a_placeholder_for_a_missing_image(tmp_path, adelai
     scr = W.TriageScreen(T.start(cands, "dora", []), tmp_path, CFG)
     img = scr.compose()
     assert img[:600, 500:].std() > 5 and "c/1" in scr.status_lines()[0][0]
+
+
+def test_label_screen_next_previous_and_a_bad_pair(pair, adelaide_root, tmp_path):
+    other = P.from_folder(adelaide_root / "adelaidermf" / "bonhall")
+    bad = P.PairSource("x/broken", tmp_path / "nope_A.jpg", tmp_path / "nope_B.jpg")
+    scr = W.LabelScreen([pair, other, bad], tmp_path, "alice", CFG)
+    scr.emit({"type": "click", "side": "A", "x": 10.0, "y": 10.0})
+    scr.emit({"type": "click", "side": "B", "x": 20.0, "y": 20.0})
+    scr.on_key(ord("n"))
+    assert scr.pair.pair_id == other.pair_id and not scr.state.points and scr.images["A"].size == (653, 490)
+    scr.on_key(ord("n"))  # the broken pair: a message, the session goes on
+    assert scr.pair.pair_id == other.pair_id and "cannot open pair 3" in scr.status_lines()[0][0]
+    scr.on_key(ord("p"))
+    assert scr.pair.pair_id == pair.pair_id and scr.state.array().tolist() == [[10.0, 10.0, 20.0, 20.0]]
