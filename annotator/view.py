@@ -151,8 +151,9 @@ def draw_marker(img, x: float, y: float, color, r: int = 6, cross: bool = True, 
 
 
 def text(img, s: str, x: int, y: int, color=COLORS["text"], scale: float = 0.5, outline: bool = True) -> None:
-    if outline:  # readable on any image
-        cv2.putText(img, s, (x, y), FONT, scale, (0, 0, 0), 2, cv2.LINE_AA)
+    if outline:  # a drop shadow keeps it readable on any image (a thicker stroke would change
+        # the glyph advance of OpenCV 5's font and smear the text)
+        cv2.putText(img, s, (x + 1, y + 1), FONT, scale, (0, 0, 0), 1, cv2.LINE_AA)
     cv2.putText(img, s, (x, y), FONT, scale, color, 1, cv2.LINE_AA)
 
 
