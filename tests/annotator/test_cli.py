@@ -82,3 +82,17 @@ def test_human_baseline_table_and_lr_units(cli, pair, tmp_path):
             "--annotator", "ann2", "--out", str(tmp_path / "o2"), check=True)
     js = json.loads((tmp_path / "o2" / "human_baseline.json").read_text())
     assert js["unit"] == "px of B_lr" and js["table"][0]["median_px"] == pytest.approx(17.0 * 1024 / 2000)
+
+
+def test_gui_modes_explain_what_is_missing(cli, pair, tmp_path):
+    """Headless OpenCV: the message names the GUI build to install. GUI build without a display:
+    a message instead of Qt's abort (exit 134)."""
+    import cv2
+
+    p = cli("annotate", "label", "--pair", str(pair), "--annotations", str(tmp_path), "--annotator", "alice",
+            env={"DISPLAY": "", "WAYLAND_DISPLAY": ""})
+    if cv2.currentUIFramework():
+        assert p.returncode == 2 and "no display" in p.stderr and "xvfb-run" in p.stderr
+    else:
+        assert p.returncode == 3 and "pip install --force-reinstall --no-deps opencv-contrib-python==" in p.stderr
+    assert not (tmp_path / "labels").exists()  # nothing written
