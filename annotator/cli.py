@@ -43,7 +43,7 @@ def _pair_args(p: argparse.ArgumentParser, *, candidates: bool) -> None:
     g.add_argument("--dataset", type=Path, metavar="ROOT", help="every pair folder of a dataset")
     if candidates:
         g.add_argument("--candidates", type=Path, metavar="JSONL",
-                       help="candidates.jsonl: label the pairs you triaged as matchable")
+                       help="candidates.jsonl: label the pairs triaged as matchable")
     p.add_argument("--pair-id", help="pair id for --images (default local/<stemA>__<stemB>)")
 
 
@@ -55,6 +55,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     _common(t)
     lab = sub.add_parser("label", help="click correspondences (8-28 per pair)")
     _pair_args(lab, candidates=True)
+    lab.add_argument("--include-dynamic", action="store_true",
+                     help="with --candidates: also the pairs triaged dynamic")
     lab.add_argument("--import-wxbs", type=Path, metavar="CORRS",
                      help="start a new annotation from a WxBS corrs.txt (with --images or one --pair)")
     lab.add_argument("--wxbs-convention", choices=("corner", "center"), default="corner",
@@ -92,11 +94,13 @@ def resolve_pairs(args) -> list[P.PairSource]:
         return found
     from .triage import load_candidates
 
-    decided = an.load_triage_by_annotator(args.annotations).get(args.annotator, {})
+    wanted = {"matchable", "dynamic"} if getattr(args, "include_dynamic", False) else {"matchable"}
+    decided = an.load_triage(args.annotations)  # every annotator's triage, the latest decision wins
     chosen = [P.PairSource(c.pair_id, c.path_A, c.path_B) for c in load_candidates(args.candidates)
-              if c.pair_id in decided and decided[c.pair_id].decision == "matchable"]
+              if c.pair_id in decided and decided[c.pair_id].decision in wanted]
     if not chosen:
-        raise DatasetError(f"no pair of this file was triaged as matchable by {args.annotator!r}", args.candidates)
+        raise DatasetError(f"no pair of this file was triaged as {' or '.join(sorted(wanted))} in "
+                           f"{args.annotations / 'triage'}", args.candidates)
     return chosen
 
 
