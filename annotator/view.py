@@ -140,14 +140,14 @@ def _pt(x: float, y: float) -> tuple[int, int]:
 
 
 def draw_marker(img, x: float, y: float, color, r: int = 6, cross: bool = True, thick: int = 1) -> None:
+    """A circle of radius ``r`` around the continuous canvas point (x, y), with a cross whose
+    centre is left open so the exact pixel stays visible."""
     c = _pt(x, y)
     cv2.circle(img, c, r << SHIFT, color, thick, cv2.LINE_AA, SHIFT)
     if cross:
-        d = (r + 4) << SHIFT
-        cv2.line(img, (c[0] - d, c[1]), (c[0] - (2 << SHIFT), c[1]), color, 1, cv2.LINE_AA, SHIFT)
-        cv2.line(img, (c[0] + (2 << SHIFT), c[1]), (c[0] + d, c[1]), color, 1, cv2.LINE_AA, SHIFT)
-        cv2.line(img, (c[0], c[1] - d), (c[0], c[1] - (2 << SHIFT)), color, 1, cv2.LINE_AA, SHIFT)
-        cv2.line(img, (c[0], c[1] + (2 << SHIFT)), (c[0], c[1] + d), color, 1, cv2.LINE_AA, SHIFT)
+        d, g = (r + 4) << SHIFT, 2 << SHIFT
+        for ux, uy in ((1, 0), (-1, 0), (0, 1), (0, -1)):
+            cv2.line(img, (c[0] + g * ux, c[1] + g * uy), (c[0] + d * ux, c[1] + d * uy), color, 1, cv2.LINE_AA, SHIFT)
 
 
 def text(img, s: str, x: int, y: int, color=COLORS["text"], scale: float = 0.5, outline: bool = True) -> None:
@@ -288,11 +288,10 @@ class PairScreen:
         self.images[side].render(V.View(rect=V.Rect(0, 0, S_, S_), size=v.size, zoom=z, ox=mv.ox, oy=mv.oy),
                                  self.clahe, out=sub)
         self.draw_marks(self.canvas, side, mv, r=8)
-        c = mx + S_ / 2
-        cv2.line(self.canvas, _pt(c, my + S_ / 2 - 12), _pt(c, my + S_ / 2 - 3), (0, 0, 255), 1, cv2.LINE_AA, SHIFT)
-        cv2.line(self.canvas, _pt(c, my + S_ / 2 + 3), _pt(c, my + S_ / 2 + 12), (0, 0, 255), 1, cv2.LINE_AA, SHIFT)
-        cv2.line(self.canvas, _pt(c - 12, my + S_ / 2), _pt(c - 3, my + S_ / 2), (0, 0, 255), 1, cv2.LINE_AA, SHIFT)
-        cv2.line(self.canvas, _pt(c + 3, my + S_ / 2), _pt(c + 12, my + S_ / 2), (0, 0, 255), 1, cv2.LINE_AA, SHIFT)
+        cx0, cy0 = mx + S_ / 2, my + S_ / 2  # the cursor's point: a red cross with an open centre
+        for ux, uy in ((1, 0), (-1, 0), (0, 1), (0, -1)):
+            cv2.line(self.canvas, _pt(cx0 + 3 * ux, cy0 + 3 * uy), _pt(cx0 + 12 * ux, cy0 + 12 * uy), (0, 0, 255), 1,
+                     cv2.LINE_AA, SHIFT)
         cv2.rectangle(self.canvas, (mx - 1, my - 1), (mx + S_, my + S_), (220, 220, 220), 1)
         text(self.canvas, f"x{z:.1f} {x:.1f},{y:.1f}", mx + 4, my + S_ - 6, COLORS["text"], 0.4)
 
