@@ -16,6 +16,7 @@ import os
 import random
 import sys
 import time
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable, Sequence
@@ -320,6 +321,9 @@ class PairScreen:
         for k, s in enumerate(lines):
             text(self.canvas, s, 32, 44 + 22 * k)
 
+    def close(self) -> None:
+        """Release what the screen holds (called when its window closes)."""
+
     # --- input ---------------------------------------------------------------------------
     def on_mouse(self, event: int, j: int, i: int, flags: int) -> None:
         self.cursor = (j, i)
@@ -376,6 +380,7 @@ def run_window(screen: PairScreen, *, max_seconds: float | None = None) -> None:
             if max_seconds is not None and time.monotonic() - t0 > max_seconds:
                 break
     finally:
+        screen.close()
         cv2.destroyWindow(title)
         cv2.waitKey(1)
 
@@ -637,12 +642,16 @@ class TriageScreen(PairScreen):
         self.target = target
         self.magnifier = False
         self._shown = None
+        # the next pair's images are decoded in the background while this one is looked at
+        self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="triage-prefetch")
+        self._ahead: dict[str, Future] = {}
         self.load_current()
 
-    def load_current(self) -> None:
-        c = self.session.current
-        if self._shown == c.pair_id:
-            return
+    def close(self) -> None:
+        self._pool.shutdown(wait=True, cancel_futures=True)
+
+    @staticmethod
+    def _read_pair(c: T.Candidate) -> list[np.ndarray]:
         imgs = []
         for p in (c.path_A, c.path_B):
             try:
@@ -650,8 +659,18 @@ class TriageScreen(PairScreen):
             except DatasetError as e:  # one bad pair never stops the triage
                 log.warning("%s", e)
                 imgs.append(placeholder(str(e)))
-        self.set_images(*imgs)
-        self._shown = c.pair_id
+        return imgs
+
+    def load_current(self) -> None:
+        c = self.session.current
+        if self._shown != c.pair_id:
+            fut = self._ahead.pop(c.pair_id, None)
+            self.set_images(*(fut.result() if fut is not None else self._read_pair(c)))
+            self._shown = c.pair_id
+        nxt = self.session.index + 1
+        if nxt < len(self.session.candidates):
+            n = self.session.candidates[nxt]
+            self._ahead = {n.pair_id: self._ahead.get(n.pair_id) or self._pool.submit(self._read_pair, n)}
 
     def pan_keys(self):
         return {}

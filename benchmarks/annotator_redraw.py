@@ -4,7 +4,8 @@ The pair is a real one (adelaidermf/barrsmith from ../shared/data) upscaled to 4
 Each event goes through the screen's own mouse/key handlers, as from the window, then the
 canvas is painted (``compose``). Two times per event: ``redraw`` (compose only) and ``total``
 (handler, including the fsynced event log and atomic file writes of a click, plus compose).
-``cv2.imshow`` is not included (no display here). Writes benchmarks/results/annotator.json.
+``cv2.imshow`` is not included (no display here). ``redraw_cpu`` is the process CPU time of
+the redraw, which other jobs on a shared machine inflate far less than wall time. Writes benchmarks/results/annotator.json.
 
     HARDMATCH_SHARED=../shared PYTHONPATH=. python benchmarks/annotator_redraw.py
 """
@@ -91,9 +92,9 @@ def main() -> int:
                 t0 = time.perf_counter()
                 fn()
                 t1 = time.perf_counter()
-                c1 = time.thread_time()
+                c1 = time.process_time()
                 scr.compose()
-                c2 = time.thread_time()
+                c2 = time.process_time()
                 t2 = time.perf_counter()
                 red.append((t2 - t1) * 1e3)
                 tot.append((t2 - t0) * 1e3)
@@ -110,10 +111,28 @@ def main() -> int:
                           "redraw_cpu_ms_median": float(np.median(all_cpu)),
                           "total_ms_median": float(np.median(all_total)),
                           "total_ms_p99": float(np.percentile(all_total, 99))}
+        # triage: the next pair on a key press, its images decoded ahead in the background
+        from annotator import triage as T
+
+        for k in range(3):
+            for n in ("A", "B"):
+                (tmp / f"{n}{k}.jpg").write_bytes((tmp / f"{n}.jpg").read_bytes())
+        cands = [T.Candidate(f"bench/{k}", "bench", "viewpoint", tmp / f"A{k}.jpg", tmp / f"B{k}.jpg") for k in range(3)]
+        t0 = time.perf_counter()
+        tri = W.TriageScreen(T.start(cands, "bench", []), tmp / "ann", W.ViewCfg(canvas=CANVAS))
+        tri.compose()
+        triage_first_s = time.perf_counter() - t0
+        time.sleep(2.0)  # the annotator looks at the pair; the next one is read meanwhile
+        t0 = time.perf_counter()
+        tri.on_key(ord("m"))
+        tri.compose()
+        triage_next_s = time.perf_counter() - t0
+        tri.close()
         out = {
             "benchmark": "annotator_redraw", "image_size": list(SIZE), "canvas": list(CANVAS),
             "points": len(scr.state.points), "events": results, "open_pair_s": open_s,
             "clahe_first_toggle_s": clahe_first_s, "goal_ms": 16,
+            "triage_first_pair_s": triage_first_s, "triage_next_pair_prefetched_s": triage_next_s,
             "machine": {"cpu": platform.processor() or platform.machine(), "cores": os.cpu_count(),
                         "python": platform.python_version(), "opencv": cv2.__version__,
                         "opencv_threads": cv2.getNumThreads(),
@@ -126,8 +145,8 @@ def main() -> int:
         print(f"{k:11s} redraw median {v['redraw_ms_median']:6.2f} ms  p99 {v['redraw_ms_p99']:6.2f} ms  "
               f"(cpu {v['redraw_cpu_ms_median']:5.2f})  "
               f"event+redraw median {v['total_ms_median']:6.2f} ms  p99 {v['total_ms_p99']:6.2f} ms")
-    print(f"open pair {open_s:.2f} s, first CLAHE toggle {clahe_first_s:.2f} s, load average "
-          f"{load_before:.1f} -> {path}")
+    print(f"open pair {open_s:.2f} s, first CLAHE toggle {clahe_first_s:.2f} s; triage: first pair "
+          f"{triage_first_s:.2f} s, next (prefetched) {triage_next_s:.2f} s; load average {load_before:.1f} -> {path}")
     return 0
 
 

@@ -215,7 +215,59 @@ def test_wxbs_roundtrip_and_conventions(tmp_path: Path):
     assert e.value.line == 2
 
 
-def test_schemas_are_json_and_match_constants():
+def _check(obj, schema: dict, defs: dict, where: str = "") -> None:
+    """A small JSON Schema check (the keywords our schemas use): type, required, properties,
+    const, enum, items, minItems/maxItems, minimum, $ref."""
+    if "$ref" in schema:
+        schema = defs[schema["$ref"].split("/")[-1]]
+    types = {"object": dict, "array": list, "string": str, "integer": int, "number": (int, float)}
+    if "type" in schema:
+        assert isinstance(obj, types[schema["type"]]) and not isinstance(obj, bool), f"{where}: {obj!r}"
+    if "const" in schema:
+        assert obj == schema["const"], where
+    if "enum" in schema:
+        assert obj in schema["enum"], f"{where}: {obj!r}"
+    if "minimum" in schema:
+        assert obj >= schema["minimum"], where
+    if isinstance(obj, dict):
+        assert set(schema.get("required", [])) <= set(obj), f"{where}: missing {set(schema['required']) - set(obj)}"
+        for k, sub in schema.get("properties", {}).items():
+            if k in obj:
+                _check(obj[k], sub, defs, f"{where}.{k}")
+    if isinstance(obj, list):
+        assert schema.get("minItems", 0) <= len(obj) <= schema.get("maxItems", 1 << 30), where
+        for k, item in enumerate(obj):
+            _check(item, schema.get("items", {}), defs, f"{where}[{k}]")
+
+
+def test_written_files_follow_the_json_schemas(tmp_path: Path):
+    """What the writers produce holds to data_manifest/schemas/*.json (so the two cannot drift)."""
     d = Path(__file__).resolve().parents[2] / "data_manifest" / "schemas"
-    ids = {json.loads(p.read_text())["$id"] for p in d.glob("*.schema.json")}
-    assert {an.TRIAGE_SCHEMA, an.ANNOTATION_SCHEMA, an.EVENT_SCHEMA, an.VERIFY_SCHEMA} <= ids
+    schemas = {json.loads(p.read_text())["$id"]: json.loads(p.read_text()) for p in d.glob("*.schema.json")}
+    assert set(schemas) == {an.TRIAGE_SCHEMA, an.ANNOTATION_SCHEMA, an.EVENT_SCHEMA, an.VERIFY_SCHEMA}
+    an.append_triage(tmp_path, {"pair_id": "c/p", "annotator": "alice", "decision": "dynamic", "groups": ["nature"]})
+    a = _ann([[1, 2, 3, 4]])
+    an.save_annotation(tmp_path / "a.json", a)
+    ev = tmp_path / "e.jsonl"
+    for e in ({"type": "start", "size_A": [4000, 3000], "size_B": [1600, 1200]}, {"type": "click", "side": "A", "x": 1.5, "y": 2},
+              {"type": "nudge", "point_id": 0, "side": "B", "dx": 0.25, "dy": 0}, {"type": "set_status", "status": "done"}):
+        an.append_event(ev, e)
+    an.append_verify(tmp_path, an.VerifyTrial(pair_id="c/p", annotator="bob", point_id=1, gt_B=(1.0, 2.0),
+                                              click_B=(1.5, 2.0), error_px=0.5, time_s=1.0, zoom=2.0, time=an.now_iso()))
+    written = [json.loads(line) for line in (tmp_path / "triage" / "alice.jsonl").read_text().splitlines()]
+    written += [json.loads((tmp_path / "a.json").read_text())]
+    written += [json.loads(line) for line in ev.read_text().splitlines()]
+    written += [json.loads(line) for line in (tmp_path / "verify" / "bob.jsonl").read_text().splitlines()]
+    for obj in written:
+        s = schemas[obj["schema"]]
+        _check(obj, s, s.get("$defs", {}), obj["schema"])
+    # and the event types the state model knows are the schema's
+    from annotator import state as S
+
+    types = set(schemas[an.EVENT_SCHEMA]["properties"]["type"]["enum"])
+    for t in types:
+        try:
+            S.apply(S.initial_state((10, 10), (10, 10)), {"type": t, "side": "A", "x": 1, "y": 1, "point_id": 0,
+                                                         "dx": 0, "dy": 0, "status": "done"})
+        except S.EventError as e:
+            raise AssertionError(f"schema event type {t!r} unknown to the state model: {e}") from None

@@ -93,6 +93,7 @@ def test_triage_screen_paints_a_placeholder_for_a_missing_image(tmp_path, adelai
     cands = [T.Candidate("c/1", "c", "viewpoint", good / "A.jpg", tmp_path / "missing.jpg")]
     scr = W.TriageScreen(T.start(cands, "dora", []), tmp_path, CFG)
     img = scr.compose()
+    scr.close()
     assert img[:600, 500:].std() > 5 and "c/1" in scr.status_lines()[0][0]
 
 
@@ -108,3 +109,12 @@ def test_label_screen_next_previous_and_a_bad_pair(pair, adelaide_root, tmp_path
     assert scr.pair.pair_id == other.pair_id and "cannot open pair 3" in scr.status_lines()[0][0]
     scr.on_key(ord("p"))
     assert scr.pair.pair_id == pair.pair_id and scr.state.array().tolist() == [[10.0, 10.0, 20.0, 20.0]]
+
+
+def test_label_screen_import_points_start_a_new_annotation(pair, tmp_path):
+    rows = np.array([[1.5, 2.5, 3.5, 4.5], [10.0, 20.0, 30.0, 40.0]])
+    scr = W.LabelScreen([pair], tmp_path, "ivy", CFG, import_points=rows)
+    f = an.annotation_path(tmp_path, pair.pair_id, "ivy")
+    np.testing.assert_array_equal(an.load_annotation(f).points, rows)
+    scr.emit({"type": "undo"})  # the import is the baseline, not an undoable change
+    assert len(scr.state.points) == 2
