@@ -346,9 +346,13 @@ def run_window(screen: PairScreen, *, max_seconds: float | None = None) -> None:
     errors: list[BaseException] = []
     dirty = [True]
 
+    debug = log.isEnabledFor(logging.DEBUG)
+
     def cb(event, x, y, flags, _param):
         try:
             screen.on_mouse(event, x, y, flags)
+            if debug:  # lets scripted tests wait until an event is handled
+                log.debug("mouse %d at %d,%d", event, x, y)
             dirty[0] = True
         except BaseException as e:  # noqa: BLE001 - re-raised in the loop below
             errors.append(e)
@@ -369,6 +373,8 @@ def run_window(screen: PairScreen, *, max_seconds: float | None = None) -> None:
                 dirty[0] = True
                 if screen.on_key(k) == QUIT:
                     break
+                if debug:
+                    log.debug("key %d handled", k)
             if not ready:
                 rects = (rects + [tuple(cv2.getWindowImageRect(title))])[-5:]
                 W, H = screen.cfg.canvas
@@ -413,7 +419,8 @@ class LabelScreen(PairScreen):
         self.import_points = import_points
         self.index = -1
         self.message = ""
-        self.drag: tuple[int, str, float, float] | None = None  # point id, side, x, y
+        # point id, side, its position and the mouse pixel at the press, its position now
+        self.drag: tuple[int, str, float, float, int, int, float, float] | None = None
         self.hover: tuple[int, str] | None = None
         self._checks: dict[tuple, tuple[np.ndarray | None, np.ndarray | None]] = {}
         self.open_pair(start_index)
@@ -496,7 +503,7 @@ class LabelScreen(PairScreen):
         for k, p in enumerate(self.state.points):
             x, y = p.xy(side)
             if self.drag and self.drag[0] == p.id and self.drag[1] == side:
-                x, y = self.drag[2], self.drag[3]
+                x, y = self.drag[6], self.drag[7]
             band = G.error_band(None if loo is None else float(loo[k]), self.cfg.check)
             out.append((x, y, COLORS[band], str(p.id)))
         if self.state.pending and self.state.pending[0] == side:
@@ -558,12 +565,16 @@ class LabelScreen(PairScreen):
         super().on_mouse(event, j, i, flags)
         side = self.pane_at(j, i)
         if self.drag is not None:
-            pid, dside, _, _ = self.drag
-            x, y = self.views[dside].pixel_to_image(j, i)
-            self.drag = (pid, dside, x, y)
+            # the point follows the mouse's displacement, so its sub-pixel offset is kept and a
+            # click without a drag moves nothing
+            pid, dside, x0, y0, j0, i0 = self.drag[:6]
+            z = self.views[dside].zoom
+            x, y = x0 + (j - j0) / z, y0 + (i - i0) / z
+            self.drag = (pid, dside, x0, y0, j0, i0, x, y)
             if event == cv2.EVENT_LBUTTONUP:
                 self.drag = None
-                self.emit({"type": "move", "point_id": pid, "side": dside, "x": x, "y": y})
+                if (j, i) != (j0, i0):
+                    self.emit({"type": "move", "point_id": pid, "side": dside, "x": x, "y": y})
             return
         if side is None:
             self.hover = None
@@ -574,7 +585,7 @@ class LabelScreen(PairScreen):
             if hit is not None and self.state.pending is None:
                 self.emit({"type": "select", "point_id": hit, "side": side})
                 x, y = self.state.point(hit).xy(side)
-                self.drag = (hit, side, x, y)
+                self.drag = (hit, side, x, y, j, i, x, y)
             else:
                 x, y = self.image_point(side, j, i)
                 self.emit({"type": "click", "side": side, "x": x, "y": y})

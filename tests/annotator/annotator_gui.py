@@ -78,7 +78,7 @@ def wait_for(pred, timeout: float = 15.0, what: str = "condition"):
             return v
         if time.monotonic() - t0 > timeout:
             raise AssertionError(f"timed out waiting for {what}")
-        time.sleep(0.05)
+        time.sleep(0.01)
 
 
 class App:
@@ -91,7 +91,8 @@ class App:
         log_dir.mkdir(parents=True, exist_ok=True)
         self.log_file = log_dir / f"app-{time.monotonic_ns()}.log"
         self._log = open(self.log_file, "w")
-        self.proc = subprocess.Popen([sys.executable, "-m", "hardmatch", "-v", "annotate", *args], cwd=REPO,
+        # -vv: the app logs each handled mouse event and key, which the test waits for
+        self.proc = subprocess.Popen([sys.executable, "-m", "hardmatch", "-vv", "annotate", *args], cwd=REPO,
                                      env=self.env, stdout=self._log, stderr=subprocess.STDOUT)
         try:
             m = wait_for(lambda: self._ready(), 30, f"{title} window ready (log: {self.log_file})")
@@ -100,6 +101,8 @@ class App:
             raise
         self.rx, self.ry, self.rw, self.rh = (int(v) for v in m.groups())
         self.wid = xdo(self.env, "search", "--sync", "--onlyvisible", "--name", f"^{title}$").split()[0]
+        # park the pointer outside the window, so that every move into it is an event to wait for
+        xdo(self.env, "mousemove", "--sync", "0", "0")
 
     def _ready(self):
         if self.proc.poll() is not None:
@@ -109,24 +112,44 @@ class App:
     def log(self) -> str:
         return self.log_file.read_text()
 
+    def _wait_log(self, pattern: str, count: int, what: str) -> None:
+        rx = re.compile(pattern, re.M)
+        wait_for(lambda: len(rx.findall(self.log())) >= count, 15, f"{what} (log: {self.log_file})")
+
+    def _count(self, pattern: str) -> int:
+        return len(re.findall(pattern, self.log(), re.M))
+
+    def _mouse(self, event: int, j: int, i: int, *xdo_args: str) -> None:
+        """Run xdotool and wait until the app has handled mouse event ``event`` at (j, i)
+        (OpenCV: 0 move, 1 left down, 2 right down, 4 left up)."""
+        pat = rf"mouse {event} at {j},{i}$"
+        n = self._count(pat)
+        xdo(self.env, *xdo_args)
+        self._wait_log(pat, n + 1, f"mouse event {event} at {j},{i}")
+
     def move(self, j: int, i: int) -> None:
-        xdo(self.env, "mousemove", "--sync", str(self.rx + j), str(self.ry + i))
+        if self._count(r"mouse \d+ at ") and re.findall(r"mouse \d+ at (-?\d+),(-?\d+)$", self.log(), re.M)[-1] == (str(j), str(i)):
+            return  # already there: X sends no motion event
+        self._mouse(0, j, i, "mousemove", "--sync", str(self.rx + j), str(self.ry + i))
 
     def click(self, j: int, i: int, button: int = 1) -> None:
         self.move(j, i)
-        xdo(self.env, "click", str(button))
+        self._mouse({1: 1, 3: 2}[button], j, i, "click", str(button))
 
     def drag(self, a: tuple[int, int], b: tuple[int, int]) -> None:
         self.move(*a)
-        xdo(self.env, "mousedown", "1")
+        self._mouse(1, *a, "mousedown", "1")
         self.move((a[0] + b[0]) // 2, (a[1] + b[1]) // 2)
         self.move(*b)
-        xdo(self.env, "mouseup", "1")
+        self._mouse(4, *b, "mouseup", "1")
 
-    def key(self, *names: str) -> None:
+    def key(self, *names: str, wait: bool = True) -> None:
+        """Type keys; wait until the app has handled each one."""
         for n in names:
+            c = self._count(r"key \d+ handled$")
             xdo(self.env, "key", "--window", self.wid, n)
-            time.sleep(0.03)
+            if wait:
+                self._wait_log(r"key \d+ handled$", c + 1, f"key {n}")
 
     def screenshot(self, path: Path) -> np.ndarray:
         """The canvas as painted on screen (BGR), also saved to ``path`` (and copied to
@@ -143,7 +166,7 @@ class App:
         return img[self.ry:self.ry + self.rh, self.rx:self.rx + self.rw]
 
     def quit(self, timeout: float = 20) -> int:
-        self.key("q")
+        self.key("q", wait=False)
         try:
             rc = self.proc.wait(timeout)
         finally:

@@ -120,7 +120,7 @@ def test_label_clicks_zoom_undo_move_delete(xsession, pair_dir, tmp_path):
         vA = s.views["A"]
         j, i = vA.image_to_pixel(*want[0][:2])
         app.drag((j, i), (j + 25, i + 15)); k += 2
-        want[0][:2] = vA.pixel_to_image(j + 25, i + 15)
+        want[0][:2] = want[0][0] + 25 / vA.zoom, want[0][1] + 15 / vA.zoom  # follows the mouse, keeps its sub-pixel offset
         wait_for(lambda: np.allclose(saved(f)[0][:2], want[0][:2], atol=1e-9), what="move")
         # select point 1 in B with a right click and delete it
         s.click("B", *want[1][2:], button=3); k += 1

@@ -118,3 +118,19 @@ def test_label_screen_import_points_start_a_new_annotation(pair, tmp_path):
     np.testing.assert_array_equal(an.load_annotation(f).points, rows)
     scr.emit({"type": "undo"})  # the import is the baseline, not an undoable change
     assert len(scr.state.points) == 2
+
+
+def test_drag_keeps_the_sub_pixel_offset_and_a_plain_click_moves_nothing(pair, tmp_path):
+    scr = W.LabelScreen([pair], tmp_path, "alice", CFG)
+    scr.emit({"type": "click", "side": "A", "x": 100.3, "y": 200.7})
+    scr.emit({"type": "click", "side": "B", "x": 50.0, "y": 60.0})
+    v = scr.views["A"]
+    j, i = v.image_to_pixel(100.3, 200.7)
+    scr.on_mouse(cv2.EVENT_LBUTTONDOWN, j, i, 0)
+    scr.on_mouse(cv2.EVENT_LBUTTONUP, j, i, 0)
+    assert scr.state.points[0].xy("A") == (100.3, 200.7)
+    scr.on_mouse(cv2.EVENT_LBUTTONDOWN, j, i, 0)
+    scr.on_mouse(cv2.EVENT_MOUSEMOVE, j + 3, i, 0)
+    scr.on_mouse(cv2.EVENT_LBUTTONUP, j + 10, i - 4, 0)
+    x, y = scr.state.points[0].xy("A")
+    assert abs(x - (100.3 + 10 / v.zoom)) < 1e-9 and abs(y - (200.7 - 4 / v.zoom)) < 1e-9
