@@ -87,9 +87,11 @@ def check_gui() -> None:
 def read_image(path: Path) -> np.ndarray:
     """BGR uint8 pixels as stored (no EXIF rotation, as the official loader and
     :func:`hardmatch.dataset.image_size`)."""
+    if not Path(path).is_file():  # checked first: OpenCV would also print a warning
+        raise DatasetError("image is missing", path)
     img = cv2.imread(str(path), cv2.IMREAD_COLOR | cv2.IMREAD_IGNORE_ORIENTATION)
     if img is None:
-        raise DatasetError("cannot read image" if Path(path).exists() else "image is missing", path)
+        raise DatasetError("cannot read image (not an image OpenCV can decode)", path)
     return img
 
 

@@ -102,7 +102,8 @@ class App:
         self.rx, self.ry, self.rw, self.rh = (int(v) for v in m.groups())
         self.wid = xdo(self.env, "search", "--sync", "--onlyvisible", "--name", f"^{title}$").split()[0]
         # park the pointer outside the window, so that every move into it is an event to wait for
-        xdo(self.env, "mousemove", "--sync", "0", "0")
+        # (no --sync: it would wait forever when the pointer is there already)
+        xdo(self.env, "mousemove", "0", "0")
 
     def _ready(self):
         if self.proc.poll() is not None:
