@@ -8,7 +8,7 @@ import pytest
 from annotator import viewport as V
 from annotator_gui import App, wait_for
 from hardmatch import annotations as an
-from test_gui_label import CANVAS, STATUS_H
+from test_annotator_gui_label import CANVAS, STATUS_H
 
 pytestmark = pytest.mark.gui
 
