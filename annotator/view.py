@@ -103,38 +103,42 @@ def placeholder(message: str, size: tuple[int, int] = (640, 480)) -> np.ndarray:
 
 
 class PaneImage:
-    """One image with a pyramid (each level half the previous) and a lazily built CLAHE copy."""
+    """One image with a pyramid (each level half the previous); the contrast-enhanced (CLAHE)
+    copy of a level is made when a view first needs it. CLAHE works on 8 x 8 tiles of the
+    level, so every level shows the same enhancement of the same regions."""
 
     def __init__(self, img: np.ndarray):
         self.size = (img.shape[1], img.shape[0])
-        self._levels = {False: self._pyramid(img)}
-
-    def _pyramid(self, img: np.ndarray) -> list[tuple[np.ndarray, tuple[float, float]]]:
         W, H = self.size
-        out = [(img, (1.0, 1.0))]
-        while max(out[-1][0].shape[:2]) > 256:
-            prev = out[-1][0]
+        self._levels = [(img, (1.0, 1.0))]
+        while max(self._levels[-1][0].shape[:2]) > 256:
+            prev = self._levels[-1][0]
             w, h = max(1, (prev.shape[1] + 1) // 2), max(1, (prev.shape[0] + 1) // 2)
-            out.append((cv2.resize(prev, (w, h), interpolation=cv2.INTER_AREA), (w / W, h / H)))
-        return out
+            self._levels.append((cv2.resize(prev, (w, h), interpolation=cv2.INTER_AREA), (w / W, h / H)))
+        self._clahe: dict[int, np.ndarray] = {}
 
-    def levels(self, clahe: bool) -> list[tuple[np.ndarray, tuple[float, float]]]:
-        if clahe not in self._levels:
-            lab = cv2.cvtColor(self._levels[False][0][0], cv2.COLOR_BGR2LAB)
+    @property
+    def scales(self) -> list[tuple[float, float]]:
+        return [s for _, s in self._levels]
+
+    def level(self, k: int, clahe: bool) -> np.ndarray:
+        if not clahe:
+            return self._levels[k][0]
+        if k not in self._clahe:
+            lab = cv2.cvtColor(self._levels[k][0], cv2.COLOR_BGR2LAB)
             lab[..., 0] = cv2.createCLAHE(clipLimit=3.0, tileGridSize=(8, 8)).apply(lab[..., 0])
-            self._levels[clahe] = self._pyramid(cv2.cvtColor(lab, cv2.COLOR_LAB2BGR))
-        return self._levels[clahe]
+            self._clahe[k] = cv2.cvtColor(lab, cv2.COLOR_LAB2BGR)
+        return self._clahe[k]
 
     def render(self, view: V.View, clahe: bool, out: np.ndarray | None = None) -> np.ndarray:
         """Paint ``view`` (pane-sized, BGR) from the pyramid level that fits its zoom; pixels
         are nearest-neighbour from 2x zoom on, so single pixels can be aimed at."""
-        levels = self.levels(clahe)
-        k = V.pyramid_level([s for _, s in levels], view.zoom)
-        img, scale = levels[k]
-        M = V.warp_matrix(view, scale)
+        k = V.pyramid_level(self.scales, view.zoom)
+        M = V.warp_matrix(view, self._levels[k][1])
         interp = cv2.INTER_NEAREST if view.zoom >= 2 else cv2.INTER_LINEAR
-        return cv2.warpAffine(img, M, (view.rect.w, view.rect.h), dst=out, flags=interp | cv2.WARP_INVERSE_MAP,
-                              borderMode=cv2.BORDER_CONSTANT, borderValue=COLORS["bg"])
+        return cv2.warpAffine(self.level(k, clahe), M, (view.rect.w, view.rect.h), dst=out,
+                              flags=interp | cv2.WARP_INVERSE_MAP, borderMode=cv2.BORDER_CONSTANT,
+                              borderValue=COLORS["bg"])
 
 
 def _pt(x: float, y: float) -> tuple[int, int]:
