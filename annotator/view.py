@@ -777,7 +777,7 @@ class VerifyScreen(PairScreen):
             self._pair_id = t.pair.pair_id
         else:
             self.reset_views()
-        self.shown_at = self.clock()
+        self.shown_at: float | None = None  # set when the point is first painted
         return True
 
     @property
@@ -805,7 +805,7 @@ class VerifyScreen(PairScreen):
         x, y = self.image_point("B", j, i)
         an.append_verify(self.root, an.VerifyTrial(
             pair_id=t.pair.pair_id, annotator=self.annotator, point_id=t.point_id, gt_B=t.gt_B, click_B=(x, y),
-            error_px=float(np.hypot(x - t.gt_B[0], y - t.gt_B[1])), time_s=max(0.0, self.clock() - self.shown_at),
+            error_px=float(np.hypot(x - t.gt_B[0], y - t.gt_B[1])), time_s=max(0.0, self.clock() - (self.shown_at or self.clock())),
             zoom=self.views["B"].zoom, time=an.now_iso()))
         self.next_trial()
 
@@ -830,5 +830,8 @@ class VerifyScreen(PairScreen):
             self.canvas[:] = COLORS["bg"]
             text(self.canvas, "all points done - q to quit", 40, 60, COLORS["good"], 0.8)
             return self.canvas
-        return super().compose()
+        img = super().compose()
+        if self.shown_at is None:
+            self.shown_at = self.clock()
+        return img
 

@@ -134,3 +134,20 @@ def test_drag_keeps_the_sub_pixel_offset_and_a_plain_click_moves_nothing(pair, t
     scr.on_mouse(cv2.EVENT_LBUTTONUP, j + 10, i - 4, 0)
     x, y = scr.state.points[0].xy("A")
     assert abs(x - (100.3 + 10 / v.zoom)) < 1e-9 and abs(y - (200.7 - 4 / v.zoom)) < 1e-9
+
+
+def test_verify_screen_times_from_first_paint_and_gives_no_feedback(pair, tmp_path):
+    trials = W.plan_trials([pair], "carol", set(), per_pair=2, seed=1)
+    now = [100.0]
+    scr = W.VerifyScreen(trials, tmp_path, "carol", CFG, clock=lambda: now[0])
+    now[0] = 105.0  # the window takes a while to appear: not counted
+    scr.compose()
+    now[0] = 108.5
+    vB = scr.views["B"]
+    j, i = vB.image_to_pixel(*trials[0].gt_B)
+    scr.on_mouse(cv2.EVENT_LBUTTONDOWN, j, i, 0)
+    (t,) = an.load_verify(tmp_path)
+    assert t.time_s == 3.5 and t.point_id == trials[0].point_id and t.error_px <= 0.5 / vB.zoom * np.sqrt(2)
+    assert scr.k == 1 and "error" not in " ".join(s for s, _ in scr.status_lines())  # no feedback
+    scr.on_key(ord("s"))
+    assert scr.trial is None and scr.on_key(ord("x")) == W.QUIT
