@@ -90,8 +90,7 @@ def events_path(annotations_dir: str | Path, pair_id: str, annotator: str) -> Pa
 
 def event_log_of(annotation_file: str | Path) -> Path:
     """The event log that belongs to the annotation file ``<annotator>.json``."""
-    p = Path(annotation_file)
-    return p.with_name(p.name[: -len(".json")] + ".events.jsonl") if p.name.endswith(".json") else p.with_name(p.name + ".events.jsonl")
+    return Path(annotation_file).with_suffix(".events.jsonl")
 
 
 def triage_path(annotations_dir: str | Path, annotator: str) -> Path:
