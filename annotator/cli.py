@@ -136,6 +136,9 @@ def run(args) -> int:
         if args.import_wxbs:
             if len(pairs) != 1:
                 raise ConfigError("--import-wxbs goes with one pair")
+            existing = an.annotation_path(args.annotations, pairs[0].pair_id, args.annotator)
+            if existing.exists() or an.event_log_of(existing).exists():
+                raise DatasetError("an annotation exists already; not importing over it", existing)
             imported = an.read_wxbs_corrs(args.import_wxbs, convention=args.wxbs_convention)
         start = 0
         if args.candidates:  # resume at the first pair not marked done

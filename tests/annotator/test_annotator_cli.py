@@ -96,3 +96,19 @@ def test_gui_modes_explain_what_is_missing(cli, pair, tmp_path):
     else:
         assert p.returncode == 3 and "pip install --force-reinstall --no-deps opencv-contrib-python==" in p.stderr
     assert not (tmp_path / "labels").exists()  # nothing written
+
+
+def test_label_import_wxbs_never_overwrites(cli, pair, tmp_path):
+    ann = tmp_path / "ann"
+    f = an.annotation_path(ann, "adelaidermf/boxesandbooks", "erin")
+    an.save_annotation(f, an.Annotation(pair_id="adelaidermf/boxesandbooks", annotator="erin",
+                                        image_A=an.ImageInfo("A.jpg", 2000, 1500), image_B=an.ImageInfo("B.jpg", 2000, 1500)))
+    corrs = an.write_wxbs_corrs(tmp_path / "corrs.txt", np.array([[1.0, 2.0, 3.0, 4.0]]))
+    before = f.read_bytes()
+    p = cli("annotate", "label", "--pair", str(pair), "--import-wxbs", str(corrs), "--annotations", str(ann),
+            "--annotator", "erin", env={"DISPLAY": ":99999"})
+    import cv2
+
+    if cv2.currentUIFramework():
+        assert p.returncode == 1 and "not importing over it" in p.stderr
+    assert f.read_bytes() == before
