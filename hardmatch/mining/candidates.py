@@ -1,0 +1,173 @@
+"""Candidate pairs, ``candidates.jsonl`` (``data_manifest/SCHEMAS.md`` §2): the one module that
+reads and writes them.
+
+One JSON object per line: ``pair_id`` (``<category-slug>/<sha1A[:10]>_<sha1B[:10]>``),
+``category``, ``group``, ``A`` and ``B`` (``{"title", "pageid", "sha1", "local_path"}``,
+``local_path`` relative to the manifest folder) and ``manifest`` (the manifest path as given).
+``pairs score`` adds ``score`` (float, or null when the pair failed, then with ``error``) and
+``scorer``; ``pairs filter`` keeps those inside the window.
+"""
+from __future__ import annotations
+
+import json
+import re
+import unicodedata
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any, Iterable
+
+from ..atomic import atomic_write_text
+from ..errors import DatasetError
+
+IMAGE_KEYS = ("title", "pageid", "sha1", "local_path")
+SHA_PREFIX = 10
+
+
+def category_slug(category: str) -> str:
+    """A folder-safe, deterministic name of a category: ASCII letters, digits, ``_ - .``.
+
+    ``"Category:Sagrada Família"`` -> ``"Sagrada_Familia"``. Raises :class:`ValueError` when
+    nothing is left (the caller names the file)."""
+    name = category.strip()
+    if name.lower().startswith("category:"):
+        name = name[len("category:"):]
+    name = unicodedata.normalize("NFKD", name).encode("ascii", "ignore").decode("ascii")
+    name = re.sub(r"[^A-Za-z0-9_.-]+", "_", name).strip("_.")
+    if not name:
+        raise ValueError(f"category {category!r} has no letters or digits for a folder name")
+    return name
+
+
+def make_pair_id(category: str, sha1_A: str, sha1_B: str) -> str:
+    """``<category-slug>/<sha1A[:10]>_<sha1B[:10]>`` (deterministic; order matters)."""
+    return f"{category_slug(category)}/{sha1_A[:SHA_PREFIX].lower()}_{sha1_B[:SHA_PREFIX].lower()}"
+
+
+def pair_folder(pair_id: str) -> tuple[str, str]:
+    """(category folder, pair folder) of the release layout for ``pair_id``."""
+    cat, _, name = pair_id.partition("/")
+    return cat, name
+
+
+@dataclass(frozen=True)
+class Candidate:
+    """One candidate pair. ``A``/``B``: ``{"title", "pageid", "sha1", "local_path"}``."""
+
+    pair_id: str
+    category: str
+    group: str
+    A: dict[str, Any]
+    B: dict[str, Any]
+    manifest: str
+    score: float | None = None
+    scorer: str | None = None
+    error: str | None = None
+    extra: dict[str, Any] = field(default_factory=dict, compare=False)
+
+    def to_json(self) -> dict[str, Any]:
+        d: dict[str, Any] = {
+            "pair_id": self.pair_id, "category": self.category, "group": self.group,
+            "A": dict(self.A), "B": dict(self.B), "manifest": self.manifest,
+        }
+        if self.scorer is not None:
+            d["score"] = self.score
+            d["scorer"] = self.scorer
+            if self.error is not None:
+                d["error"] = self.error
+        d.update(self.extra)
+        return d
+
+    def with_score(self, score: float | None, scorer: str, error: str | None = None) -> "Candidate":
+        return replace(self, score=None if score is None else float(score), scorer=scorer, error=error)
+
+    def image_path(self, side: str, manifest_dir: Path) -> Path:
+        """Path of image ``side`` (``"A"`` or ``"B"``) given the manifest's folder."""
+        ref = self.A if side == "A" else self.B
+        return manifest_dir / ref["local_path"]
+
+
+_KNOWN = {"pair_id", "category", "group", "A", "B", "manifest", "score", "scorer", "error"}
+
+
+def parse_candidate(obj: Any, *, path: Path, line: int) -> Candidate:
+    """One JSON object -> :class:`Candidate`; raises :class:`DatasetError` naming file and line."""
+    if not isinstance(obj, dict):
+        raise DatasetError(f"expected a JSON object, got {type(obj).__name__}", path, line)
+    for k in ("pair_id", "category", "group", "manifest"):
+        if not isinstance(obj.get(k), str) or not obj[k]:
+            raise DatasetError(f"field {k!r} must be a non-empty string", path, line)
+    if obj["pair_id"].count("/") != 1:
+        raise DatasetError(f"pair_id must be '<category>/<name>', got {obj['pair_id']!r}", path, line)
+    for side in ("A", "B"):
+        ref = obj.get(side)
+        if not isinstance(ref, dict) or any(k not in ref for k in IMAGE_KEYS):
+            raise DatasetError(f"field {side!r} must be an object with {', '.join(IMAGE_KEYS)}", path, line)
+    score = obj.get("score")
+    if score is not None and (isinstance(score, bool) or not isinstance(score, (int, float))):
+        raise DatasetError(f"field 'score' must be a number or null, got {score!r}", path, line)
+    return Candidate(
+        pair_id=obj["pair_id"], category=obj["category"], group=obj["group"], A=obj["A"], B=obj["B"],
+        manifest=obj["manifest"], score=None if score is None else float(score), scorer=obj.get("scorer"),
+        error=obj.get("error"), extra={k: v for k, v in obj.items() if k not in _KNOWN},
+    )
+
+
+def read_candidates(path: str | Path) -> list[Candidate]:
+    """Read ``candidates.jsonl`` in file order.
+
+    Raises:
+        DatasetError: missing file, a malformed line (file and line named) or a repeated pair_id.
+    """
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise DatasetError("candidate list not found", path) from None
+    except (OSError, UnicodeDecodeError) as e:
+        raise DatasetError(f"cannot read candidate list: {e}", path) from None
+    out: list[Candidate] = []
+    seen: dict[str, int] = {}
+    for lineno, line in enumerate(text.splitlines(), start=1):
+        if not line.strip():
+            continue
+        try:
+            obj = json.loads(line)
+        except json.JSONDecodeError as e:
+            raise DatasetError(f"not JSON: {e.msg}", path, lineno) from None
+        c = parse_candidate(obj, path=path, line=lineno)
+        if c.pair_id in seen:
+            raise DatasetError(f"pair_id {c.pair_id!r} repeats line {seen[c.pair_id]}", path, lineno)
+        seen[c.pair_id] = lineno
+        out.append(c)
+    return out
+
+
+def write_candidates(path: str | Path, candidates: Iterable[Candidate]) -> Path:
+    """Write ``candidates.jsonl`` atomically, one object a line, in the given order."""
+    lines = [json.dumps(c.to_json(), ensure_ascii=False, allow_nan=False) for c in candidates]
+    return atomic_write_text(path, "".join(line + "\n" for line in lines))
+
+
+def manifest_path_of(candidates: list[Candidate], path: Path, override: str | Path | None = None) -> Path:
+    """The manifest that ``local_path`` of ``candidates`` (read from ``path``) is relative to:
+    ``override`` if given, else their (single) ``manifest`` field; a relative one is looked up
+    from the current folder, then from the folder of ``path``.
+
+    Raises:
+        DatasetError: several manifests, or the manifest cannot be found.
+    """
+    if override is not None:
+        m = Path(override)
+        if not m.is_file():
+            raise DatasetError("manifest not found", m)
+        return m
+    manifests = sorted({c.manifest for c in candidates})
+    if len(manifests) != 1:
+        raise DatasetError(
+            f"candidates come from {len(manifests)} manifests ({', '.join(manifests[:3])}); pass --manifest", path
+        )
+    m = Path(manifests[0])
+    for cand in ([m] if m.is_absolute() else [m, path.parent / m]):
+        if cand.is_file():
+            return cand
+    raise DatasetError(f"the manifest {manifests[0]!r} named by the candidates is not found; pass --manifest", path)

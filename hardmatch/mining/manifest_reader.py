@@ -1,0 +1,134 @@
+"""A small reader of the scraper's manifest (``data_manifest/SCHEMAS.md`` §1).
+
+Only the fields that mining and the release build use are checked; every other field is kept
+verbatim in :attr:`ManifestEntry.raw` (the build copies licence and attribution from there).
+A line that is not JSON or lacks a required field is reported as a :class:`ManifestProblem` and
+skipped, so one bad line never aborts a run; a manifest without any usable line is an error.
+"""
+from __future__ import annotations
+
+import json
+import logging
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from ..errors import DatasetError
+
+log = logging.getLogger(__name__)
+
+#: field -> accepted Python types
+REQUIRED_FIELDS: dict[str, tuple[type, ...]] = {
+    "category": (str,),
+    "group": (str,),
+    "title": (str,),
+    "pageid": (int,),
+    "sha1": (str,),
+    "local_path": (str,),
+}
+
+
+@dataclass(frozen=True)
+class ManifestEntry:
+    """One kept file of a manifest.
+
+    Attributes:
+        category, group, title, pageid, sha1: as in the manifest (sha1 lower-case hex).
+        local_path: the downloaded image, relative to the manifest's folder (POSIX).
+        path: ``local_path`` resolved against the manifest's folder.
+        line: 1-based line of the manifest (for messages).
+        raw: the whole JSON object (licence, author, urls, ...).
+    """
+
+    category: str
+    group: str
+    title: str
+    pageid: int
+    sha1: str
+    local_path: str
+    path: Path
+    line: int
+    raw: dict[str, Any] = field(compare=False, repr=False)
+
+    def ref(self) -> dict[str, Any]:
+        """The image reference stored in a candidate (``SCHEMAS.md`` §2)."""
+        return {"title": self.title, "pageid": self.pageid, "sha1": self.sha1, "local_path": self.local_path}
+
+
+@dataclass(frozen=True)
+class ManifestProblem:
+    path: Path
+    line: int
+    reason: str
+
+    def __str__(self) -> str:
+        return f"{self.path}:{self.line}: {self.reason}"
+
+
+def parse_entry(obj: Any, *, manifest: Path, line: int) -> ManifestEntry:
+    """One manifest object -> :class:`ManifestEntry`; raises :class:`DatasetError` naming the line."""
+    if not isinstance(obj, dict):
+        raise DatasetError(f"expected a JSON object, got {type(obj).__name__}", manifest, line)
+    for name, types in REQUIRED_FIELDS.items():
+        if name not in obj:
+            raise DatasetError(f"missing field {name!r}", manifest, line)
+        v = obj[name]
+        if not isinstance(v, types) or isinstance(v, bool) or (isinstance(v, str) and not v.strip()):
+            raise DatasetError(f"field {name!r} must be a non-empty {types[0].__name__}, got {v!r}", manifest, line)
+    sha1 = obj["sha1"].strip().lower()
+    if len(sha1) < 10 or any(c not in "0123456789abcdef" for c in sha1):
+        raise DatasetError(f"field 'sha1' is not a hex digest: {obj['sha1']!r}", manifest, line)
+    local = obj["local_path"]
+    if Path(local).is_absolute() or ".." in Path(local).parts:
+        raise DatasetError(f"local_path must be relative to the manifest folder, got {local!r}", manifest, line)
+    return ManifestEntry(
+        category=obj["category"], group=obj["group"], title=obj["title"], pageid=int(obj["pageid"]),
+        sha1=sha1, local_path=local, path=manifest.parent / local, line=line, raw=obj,
+    )
+
+
+def read_manifest(path: str | Path) -> tuple[list[ManifestEntry], list[ManifestProblem]]:
+    """Read ``manifest.jsonl``: the usable entries, in file order, and the skipped lines.
+
+    Raises:
+        DatasetError: the file is missing or unreadable, or holds no usable entry.
+    """
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise DatasetError("manifest not found", path) from None
+    except (OSError, UnicodeDecodeError) as e:
+        raise DatasetError(f"cannot read manifest: {e}", path) from None
+    entries: list[ManifestEntry] = []
+    problems: list[ManifestProblem] = []
+    lines = text.split("\n")
+    for lineno, line in enumerate(lines, start=1):
+        if not line.strip():
+            continue
+        try:
+            obj = json.loads(line)
+        except json.JSONDecodeError as e:
+            if lineno >= len(lines) - 1:  # a cut-off last line of an append-only log
+                log.warning("%s:%d: cut-off last line ignored", path, lineno)
+                continue
+            problems.append(ManifestProblem(path, lineno, f"not JSON: {e.msg}"))
+            continue
+        try:
+            entries.append(parse_entry(obj, manifest=path, line=lineno))
+        except DatasetError as e:
+            problems.append(ManifestProblem(path, lineno, e.reason))
+    if not entries:
+        detail = f" ({len(problems)} bad lines; first: {problems[0].reason})" if problems else ""
+        raise DatasetError(f"manifest holds no usable entry{detail}", path)
+    for p in problems:
+        log.warning("skipped manifest line: %s", p)
+    return entries, problems
+
+
+def index_by_sha1(entries: list[ManifestEntry]) -> dict[str, ManifestEntry]:
+    """sha1 -> first entry with that sha1 (later copies of the same file are duplicates)."""
+    out: dict[str, ManifestEntry] = {}
+    for e in entries:
+        out.setdefault(e.sha1, e)
+    return out

@@ -1,0 +1,170 @@
+"""Scoring candidates with a cache that makes runs resumable (``hardmatch pairs score``).
+
+Cache layout (``cache_dir``, by default ``<output>.cache/``)::
+
+    images/<sha1>-<long side>.jpg        reduced, EXIF-baked copies the scorers see (shared)
+    <scorer>-<config hash 8>/config.json the ScorerConfig that keys this folder
+    <scorer>-<config hash 8>/scores.jsonl append-only: {"pair_id", "score", "error", "time_s"}
+
+A finished pair is never scored twice; a crash loses at most the pair in flight. Failed pairs
+(an image that does not decode, a matcher error) are recorded with their error and retried only
+with ``retry_failed``; errors that concern every pair (missing weights, a missing extra, a bad
+option) stop the run.
+"""
+from __future__ import annotations
+
+import json
+import logging
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Sequence
+
+from ..atomic import append_line, atomic_write_json, read_jsonl
+from ..errors import ConfigError, HardMatchError, MissingExtraError, RunError, WeightsError
+from .candidates import Candidate
+from .images import write_reduced
+from .scorers import SCORERS, ScorerConfig, make_scorer
+
+log = logging.getLogger(__name__)
+
+#: Errors that concern every pair: they stop the run instead of being recorded per pair.
+FATAL = (ConfigError, MissingExtraError, WeightsError)
+
+
+@dataclass(frozen=True)
+class ScoreSummary:
+    n_pairs: int
+    n_cached: int
+    n_scored: int
+    n_failed: int
+    score_s: float  # seconds spent in the scorer on the pairs scored in this run
+
+    @property
+    def pairs_per_s(self) -> float | None:
+        return self.n_scored / self.score_s if self.n_scored and self.score_s > 0 else None
+
+
+def reduced_image(src: Path, sha1: str, cache_dir: Path, long_side: int) -> Path:
+    """The cached reduced copy of ``src`` (written on first use)."""
+    dst = cache_dir / "images" / f"{sha1}-{long_side}.jpg"
+    if not dst.exists():
+        write_reduced(src, dst, long_side)
+    return dst
+
+
+def open_cache(cache_dir: Path, cfg: ScorerConfig) -> Path:
+    """The cache folder of ``cfg``: created with its ``config.json``, or checked against it."""
+    folder = cache_dir / f"{cfg.scorer}-{cfg.key()}"
+    conf = folder / "config.json"
+    want = json.loads(json.dumps(asdict(cfg), default=str))
+    if conf.exists():
+        try:
+            have = json.loads(conf.read_text(encoding="utf-8"))
+        except (OSError, json.JSONDecodeError) as e:
+            raise RunError(f"{conf}: cannot read the scorer config of this cache: {e}") from None
+        if have != want:
+            raise RunError(f"{conf}: cache folder holds another scorer config; delete {folder} or use another --cache")
+    else:
+        atomic_write_json(conf, want)
+    return folder
+
+
+def score_candidates(candidates: Sequence[Candidate], cfg: ScorerConfig, *, manifest_dir: Path, cache_dir: Path,
+                     device: str = "auto", retry_failed: bool = False, progress: bool = True,
+                     scorer=None) -> tuple[list[Candidate], ScoreSummary]:
+    """Score every candidate (cached ones are read back); returns them in input order with
+    ``score``/``scorer`` (and ``error`` where a pair failed) set, and a summary.
+
+    Args:
+        candidates: the candidate list (``pairs sample`` output).
+        cfg: the scorer config.
+        manifest_dir: folder the candidates' ``local_path`` are relative to.
+        cache_dir: the cache root (see the module docstring).
+        device: ``auto``, ``cpu``, ``cuda``, ... (resolved by the scorer when it first runs).
+        retry_failed: score again the pairs whose cached record is an error.
+        scorer: a prebuilt scorer (tests, benchmarks); default :func:`make_scorer`.
+    """
+    folder = open_cache(cache_dir, cfg)
+    log_path = folder / "scores.jsonl"
+    done: dict[str, dict] = {}
+    for rec in read_jsonl(log_path):
+        if isinstance(rec, dict) and "pair_id" in rec:
+            done[rec["pair_id"]] = rec
+    todo = [c for c in candidates if c.pair_id not in done or (retry_failed and done[c.pair_id].get("error"))]
+    n_cached = len(candidates) - len(todo)
+    scorer = scorer if scorer is not None else make_scorer(cfg, device=device)
+    batch = max(1, SCORERS[cfg.scorer].batch)
+
+    bar = None
+    if progress and todo:
+        from tqdm import tqdm
+
+        bar = tqdm(total=len(todo), desc=f"scoring ({cfg.label})", unit="pair")
+    n_scored = n_failed = 0
+    score_s = 0.0
+    try:
+        for start in range(0, len(todo), batch):
+            chunk = todo[start:start + batch]
+            recs = _score_chunk(chunk, scorer, cfg, manifest_dir, cache_dir)
+            for rec in recs:
+                append_line(log_path, json.dumps(rec, allow_nan=False))
+                done[rec["pair_id"]] = rec
+                if rec["error"]:
+                    n_failed += 1
+                    log.warning("%s: scoring failed: %s", rec["pair_id"], rec["error"])
+                else:
+                    n_scored += 1
+                    score_s += rec["time_s"]
+            if bar is not None:
+                bar.update(len(chunk))
+    finally:
+        if bar is not None:
+            bar.close()
+
+    out = []
+    for c in candidates:
+        rec = done[c.pair_id]
+        out.append(c.with_score(rec.get("score"), cfg.label, rec.get("error") or None))
+    return out, ScoreSummary(len(candidates), n_cached, n_scored, n_failed, score_s)
+
+
+def _score_chunk(chunk: Sequence[Candidate], scorer, cfg: ScorerConfig, manifest_dir: Path, cache_dir: Path) -> list[dict]:
+    """Records of one batch; a pair whose images fail is recorded alone, the rest still run.
+    A batch whose scorer call fails is retried pair by pair so the error lands on its pair."""
+    recs: dict[str, dict] = {}
+    ready: list[tuple[Candidate, tuple[Path, Path]]] = []
+    for c in chunk:
+        try:
+            paths = tuple(
+                reduced_image(c.image_path(s, manifest_dir), ref["sha1"], cache_dir, cfg.image_size)
+                for s, ref in (("A", c.A), ("B", c.B))
+            )
+            ready.append((c, paths))  # type: ignore[arg-type]
+        except HardMatchError as e:
+            recs[c.pair_id] = _rec(c, None, str(e), 0.0)
+    import cv2
+
+    pair_errors = (HardMatchError, OSError, RuntimeError, ValueError, MemoryError, cv2.error)
+    groups = [ready] if len(ready) > 1 else [[r] for r in ready]
+    while groups:
+        group = groups.pop(0)
+        t0 = time.perf_counter()
+        try:
+            scores = scorer.score_pairs([p for _, p in group])
+        except FATAL:
+            raise
+        except pair_errors as e:
+            if len(group) > 1:
+                groups = [[r] for r in group] + groups
+                continue
+            recs[group[0][0].pair_id] = _rec(group[0][0], None, f"{type(e).__name__}: {e}", time.perf_counter() - t0)
+            continue
+        dt = (time.perf_counter() - t0) / len(group)
+        for (c, _), s in zip(group, scores):
+            recs[c.pair_id] = _rec(c, float(s), None, dt)
+    return [recs[c.pair_id] for c in chunk]
+
+
+def _rec(c: Candidate, score: float | None, error: str | None, time_s: float) -> dict:
+    return {"pair_id": c.pair_id, "score": score, "error": error, "time_s": round(time_s, 6)}

@@ -1,0 +1,248 @@
+"""Pair scorers: one confidence statistic per candidate pair (``hardmatch pairs score``).
+
+Two scorers, one table (:data:`SCORERS`):
+
+* ``romav2`` (the paper's): RoMa v2's certainty map of the pair, statistic = its maximum (or a
+  quantile). Needs RoMa v2 and its weights (the baselines' ``romav2`` method, whose adapter has
+  ``certainty(path_A, path_B) -> (H, W)`` in [0, 1]); the paper keeps pairs with max in
+  [0.3, 0.9].
+* ``matches`` (offline proxy): any registered method (default ``sift``, CPU, no weights) and a
+  statistic of its matches: the MAGSAC fundamental-matrix inlier count (default), the inlier
+  ratio, or the max / a quantile of the match confidences ``Matches.scores``. It is *not*
+  calibrated to RoMa v2: it has its own window (:data:`SCORERS` ``window``; see docs/mining.md).
+
+A scorer receives paths of reduced images (long side ``image_size``, EXIF orientation baked in),
+so every scorer sees what the release's ``A_lr.jpg``/``B_lr.jpg`` will hold.
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any, Callable, Literal, Sequence
+
+import numpy as np
+
+from ..errors import ConfigError
+
+MatchStat = Literal["inliers", "inlier_ratio", "score_max", "score_quantile"]
+MATCH_STATS: tuple[str, ...] = ("inliers", "inlier_ratio", "score_max", "score_quantile")
+MapStat = Literal["max", "quantile"]
+MAP_STATS: tuple[str, ...] = ("max", "quantile")
+
+
+@dataclass(frozen=True, kw_only=True)
+class ScorerConfig:
+    """Everything that decides a score; its hash keys the cache.
+
+    Attributes:
+        scorer: a key of :data:`SCORERS`.
+        method: the registered method the scorer runs (``matches``: any; ``romav2``: ``romav2``).
+        stat: the statistic (``matches``: one of :data:`MATCH_STATS`; ``romav2``: ``max`` or
+            ``quantile``).
+        quantile: q in [0, 1] for the quantile statistics.
+        image_size: long side in pixels of the images the scorer sees (1024 = the release's lr).
+        ransac_px: MAGSAC threshold in pixels (``inliers``/``inlier_ratio``).
+        method_config: overrides of the method's preset (``--set key=value``).
+    """
+
+    scorer: str
+    method: str
+    stat: str
+    quantile: float = 0.99
+    image_size: int = 1024
+    ransac_px: float = 1.0
+    method_config: dict[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        if self.scorer not in SCORERS:
+            raise ConfigError(f"unknown scorer {self.scorer!r}; expected one of {', '.join(SCORERS)}")
+        stats = SCORERS[self.scorer].stats
+        if self.stat not in stats:
+            raise ConfigError(f"scorer {self.scorer!r} has no statistic {self.stat!r}; expected one of {', '.join(stats)}")
+        if not 0.0 <= self.quantile <= 1.0:
+            raise ConfigError(f"--quantile must be in [0, 1], got {self.quantile}")
+        if self.image_size < 32:
+            raise ConfigError(f"--image-size must be at least 32 px, got {self.image_size}")
+        if self.ransac_px <= 0:
+            raise ConfigError(f"--ransac-px must be positive, got {self.ransac_px}")
+
+    @property
+    def label(self) -> str:
+        """What ``pairs score`` writes in each candidate's ``scorer`` field, e.g. ``matches:sift:inliers``."""
+        stat = self.stat.replace("quantile", f"q{self.quantile:g}")
+        return f"{self.scorer}:{self.method}:{stat}"
+
+    def key(self) -> str:
+        """8 hex digits of the canonical JSON of the config (the cache folder name's suffix)."""
+        blob = json.dumps(asdict(self), sort_keys=True, default=str)
+        return hashlib.sha256(blob.encode()).hexdigest()[:8]
+
+
+# --------------------------------------------------------------------------- statistics (pure)
+
+def magsac_inliers(kpts_A: np.ndarray, kpts_B: np.ndarray, *, threshold_px: float = 1.0,
+                   confidence: float = 0.999, max_iters: int = 10_000) -> int:
+    """Number of inliers of a USAC-MAGSAC fundamental matrix fitted to (N, 2) + (N, 2) matches
+    (pixels); 0 with fewer than 8 matches or when the fit fails. Deterministic (OpenCV fixes the
+    MAGSAC seed)."""
+    import cv2
+
+    kA = np.asarray(kpts_A, dtype=np.float64).reshape(-1, 2)
+    kB = np.asarray(kpts_B, dtype=np.float64).reshape(-1, 2)
+    if len(kA) < 8:
+        return 0
+    try:
+        F, mask = cv2.findFundamentalMat(kA, kB, cv2.USAC_MAGSAC, threshold_px, confidence, max_iters)
+    except cv2.error:
+        return 0
+    if F is None or mask is None:
+        return 0
+    return int(np.count_nonzero(mask))
+
+
+def match_statistic(kpts_A: np.ndarray, kpts_B: np.ndarray, scores: np.ndarray | None, cfg: ScorerConfig) -> float:
+    """The ``matches`` scorer's statistic of one pair's matches (see :data:`MATCH_STATS`)."""
+    n = int(np.asarray(kpts_A).reshape(-1, 2).shape[0])
+    if cfg.stat in ("inliers", "inlier_ratio"):
+        k = magsac_inliers(kpts_A, kpts_B, threshold_px=cfg.ransac_px)
+        return float(k) if cfg.stat == "inliers" else (k / n if n else 0.0)
+    if scores is None:
+        raise ConfigError(
+            f"method {cfg.method!r} returns no match confidences; statistic {cfg.stat!r} needs them "
+            "(use --stat inliers or inlier_ratio, or a method with scores such as aliked-lg)"
+        )
+    s = np.asarray(scores, dtype=np.float64).reshape(-1)
+    if s.size == 0:
+        return 0.0
+    return float(s.max()) if cfg.stat == "score_max" else float(np.quantile(s, cfg.quantile))
+
+
+def map_statistic(certainty: np.ndarray, stat: str, quantile: float = 0.99) -> float:
+    """Max (or a quantile) of an (H, W) certainty map; non-finite values are ignored."""
+    c = np.asarray(certainty, dtype=np.float64).reshape(-1)
+    c = c[np.isfinite(c)]
+    if c.size == 0:
+        raise ValueError("certainty map holds no finite value")
+    return float(c.max()) if stat == "max" else float(np.quantile(c, quantile))
+
+
+# --------------------------------------------------------------------------- scorers
+
+class MatchesScorer:
+    """Statistic of the matches of a registered method (CPU, offline with ``sift``)."""
+
+    def __init__(self, cfg: ScorerConfig, *, device: str = "auto") -> None:
+        self.cfg = cfg
+        self.device = device
+        self._matcher = None
+
+    def _get(self):
+        if self._matcher is None:
+            from ..registry import build_matcher
+
+            self._matcher = build_matcher(self.cfg.method, device=self.device, overrides=self.cfg.method_config)
+        return self._matcher
+
+    def score_pairs(self, pairs: Sequence[tuple[Path, Path]]) -> list[float]:
+        """Scores of (path_A, path_B) pairs, one each."""
+        out = []
+        for pa, pb in pairs:
+            m = self._get()
+            if hasattr(m, "match_pair"):
+                mm = m.match_pair(pa, pb)
+                kA, kB, sc = mm.kpts_A, mm.kpts_B, mm.scores
+            else:  # an official BenchmarkMatcher
+                kA, kB = m.match(str(pa), str(pb))
+                kA, kB, sc = np.asarray(kA) - m.offset, np.asarray(kB) - m.offset, None
+            out.append(match_statistic(kA, kB, sc, self.cfg))
+        return out
+
+
+class RomaV2Scorer:
+    """The paper's scorer: max (or a quantile) of RoMa v2's certainty map.
+
+    Uses the registered ``romav2`` method's adapter (``certainty(path_A, path_B) -> (H, W)``);
+    an adapter that also has ``certainty_batch(list of (path_A, path_B)) -> list of maps`` is
+    fed ``batch`` pairs at a time (GPU)."""
+
+    def __init__(self, cfg: ScorerConfig, *, device: str = "auto") -> None:
+        self.cfg = cfg
+        self.device = device
+        self._model = None
+
+    def _get(self):
+        if self._model is None:
+            from ..registry import build_matcher
+
+            model = build_matcher(self.cfg.method, device=self.device, overrides=self.cfg.method_config)
+            if not callable(getattr(model, "certainty", None)):
+                raise ConfigError(
+                    f"method {self.cfg.method!r} has no certainty(path_A, path_B) map; the romav2 scorer "
+                    "needs the RoMa v2 adapter (use --scorer matches for a method without one)"
+                )
+            self._model = model
+        return self._model
+
+    def score_pairs(self, pairs: Sequence[tuple[Path, Path]]) -> list[float]:
+        model = self._get()
+        batch = getattr(model, "certainty_batch", None)
+        maps = list(batch([(str(a), str(b)) for a, b in pairs])) if callable(batch) and len(pairs) > 1 else [
+            model.certainty(str(a), str(b)) for a, b in pairs
+        ]
+        return [map_statistic(m, self.cfg.stat, self.cfg.quantile) for m in maps]
+
+
+@dataclass(frozen=True)
+class ScorerInfo:
+    """One row of the scorer table.
+
+    Attributes:
+        factory: builds the scorer from (config, device).
+        default_method, default_stat: what ``--scorer NAME`` alone runs.
+        stats: the statistics it offers.
+        window: the default (min, max) window of ``pairs filter`` for the default statistic.
+        batch: pairs handed to ``score_pairs`` at once.
+        description: one line.
+    """
+
+    factory: Callable[..., Any]
+    default_method: str
+    default_stat: str
+    stats: tuple[str, ...]
+    window: tuple[float, float]
+    batch: int
+    description: str
+
+
+SCORERS: dict[str, ScorerInfo] = {
+    "romav2": ScorerInfo(
+        factory=RomaV2Scorer, default_method="romav2", default_stat="max", stats=MAP_STATS,
+        window=(0.3, 0.9), batch=8,
+        description="the paper's: max of RoMa v2's certainty map (needs RoMa v2 weights; GPU)",
+    ),
+    "matches": ScorerInfo(
+        factory=MatchesScorer, default_method="sift", default_stat="inliers", stats=MATCH_STATS,
+        window=(20.0, 100.0), batch=1,
+        description="offline proxy: MAGSAC inlier count (or ratio, or match confidences) of a registered method",
+    ),
+}
+
+
+def default_window(label: str | None) -> tuple[float, float] | None:
+    """The default window for a ``scorer`` label written by ``pairs score``, where one is known:
+    the table's window applies to each scorer's default statistic only."""
+    if not label:
+        return None
+    parts = label.split(":")
+    info = SCORERS.get(parts[0])
+    if info is None or len(parts) != 3 or parts[2] != info.default_stat:
+        return None
+    if parts[0] == "matches" and parts[1] != info.default_method:
+        return None
+    return info.window
+
+
+def make_scorer(cfg: ScorerConfig, *, device: str = "auto"):
+    return SCORERS[cfg.scorer].factory(cfg, device=device)
