@@ -85,21 +85,18 @@ class ScorerConfig:
 def magsac_inliers(kpts_A: np.ndarray, kpts_B: np.ndarray, *, threshold_px: float = 1.0,
                    confidence: float = 0.999, max_iters: int = 10_000) -> int:
     """Number of inliers of a USAC-MAGSAC fundamental matrix fitted to (N, 2) + (N, 2) matches
-    (pixels); 0 with fewer than 8 matches or when the fit fails. Deterministic (OpenCV fixes the
-    MAGSAC seed)."""
-    import cv2
+    (pixels, in the order given); 0 with fewer than 8 matches or when the fit fails.
+    Deterministic (OpenCV fixes the MAGSAC seed)."""
+    from ..geometry import EstimatorCfg, estimate_fundamental
 
     kA = np.asarray(kpts_A, dtype=np.float64).reshape(-1, 2)
     kB = np.asarray(kpts_B, dtype=np.float64).reshape(-1, 2)
     if len(kA) < 8:
         return 0
-    try:
-        F, mask = cv2.findFundamentalMat(kA, kB, cv2.USAC_MAGSAC, threshold_px, confidence, max_iters)
-    except cv2.error:
+    res = estimate_fundamental(kA, kB, EstimatorCfg(threshold_px=threshold_px, confidence=confidence, max_iters=max_iters))
+    if res.fallback or res.inliers is None:
         return 0
-    if F is None or mask is None:
-        return 0
-    return int(np.count_nonzero(mask))
+    return int(np.count_nonzero(res.inliers))
 
 
 def match_statistic(kpts_A: np.ndarray, kpts_B: np.ndarray, scores: np.ndarray | None, cfg: ScorerConfig) -> float:

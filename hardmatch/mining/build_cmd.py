@@ -1,0 +1,66 @@
+"""``hardmatch build``: a release in the official layout from the manifest, the candidate list,
+the triage decisions and the annotations.
+
+    hardmatch build --manifest data/manifest.jsonl --candidates candidates.scored.window.jsonl \\
+        --annotations annotations/ --out releases/hardmatch-1.0 --name hardmatch --version 1.0
+"""
+from __future__ import annotations
+
+import argparse
+import logging
+from pathlib import Path
+
+from ..atomic import atomic_write_json
+from .candidates import manifest_path_of, read_candidates
+from .licences import PERMISSIVE
+from .manifest_reader import read_manifest
+from .release import BuildConfig, build_release
+
+log = logging.getLogger(__name__)
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--candidates", type=Path, required=True, help="the candidate list triage worked on")
+    p.add_argument("--annotations", type=Path, required=True, help="annotations folder (triage/ and labels/)")
+    p.add_argument("--out", type=Path, required=True, help="release folder to write (also <out>.zip, <out>.build.json)")
+    p.add_argument("--manifest", type=Path, default=None, help="the manifest (default: the one the candidates name)")
+    p.add_argument("--name", default="hardmatch", help="dataset name (default hardmatch)")
+    p.add_argument("--version", dest="release_version", default="0.1.0", help="dataset version (default 0.1.0)")
+    p.add_argument("--per-category", type=int, default=10, help="most pairs per category (default 10, the paper's; 0 = all)")
+    p.add_argument("--allow-licence", action="append", default=[], metavar="CODE",
+                   help=f"also allow this licence family or code (always allowed: {', '.join(PERMISSIVE)})")
+    p.add_argument("--annotator", default=None, help="prefer this annotator's annotation where several finished one")
+    p.add_argument("--no-zip", action="store_true", help="do not write <out>.zip")
+    p.add_argument("--overwrite", action="store_true", help="replace an existing release folder")
+    p.add_argument("--strict", action="store_true", help="fail (write nothing) when any pair is refused")
+    p.add_argument("--no-progress", action="store_true")
+
+
+def run(args: argparse.Namespace) -> int:
+    cfg = BuildConfig(
+        name=args.name, version=args.release_version, per_category=args.per_category or None,
+        allowed_licences=PERMISSIVE + tuple(c.strip().lower() for c in args.allow_licence),
+        annotator=args.annotator, make_zip=not args.no_zip,
+    )
+    cands = read_candidates(args.candidates)
+    manifest = manifest_path_of(cands, args.candidates, args.manifest)
+    entries, _ = read_manifest(manifest)
+    report = build_release(cands, entries, args.annotations, args.out, cfg, overwrite=args.overwrite,
+                           strict=args.strict, progress=not args.no_progress)
+    rep_path = args.out.with_name(args.out.name + ".build.json")
+    atomic_write_json(rep_path, report.to_json())
+    cats = len(report.per_category)
+    print(f"{len(report.pairs)} pairs in {cats} categories -> {args.out}"
+          + (f" and {report.zip_path}" if report.zip_path else ""))
+    if report.refused:
+        print(f"refused {len(report.refused)} pairs:")
+        for r in report.refused:
+            print(f"  {r}")
+    if report.over_cap:
+        print(f"left out {len(report.over_cap)} pairs over --per-category {cfg.per_category}")
+    short = {c: n for c, n in report.per_category.items() if cfg.per_category and n < cfg.per_category}
+    if short:
+        print(f"{len(short)} categories have fewer than {cfg.per_category} pairs: "
+              + ", ".join(f"{c} ({n})" for c, n in short.items()))
+    print(f"report: {rep_path}")
+    return 0
