@@ -6,7 +6,8 @@ Cache layout (``cache_dir``, by default ``<output>.cache/``)::
     <scorer>-<config hash 8>/config.json the ScorerConfig that keys this folder
     <scorer>-<config hash 8>/scores.jsonl append-only: {"pair_id", "score", "error", "time_s"}
 
-A finished pair is never scored twice; a crash loses at most the pair in flight. Failed pairs
+A finished pair is never scored twice; a crash loses at most the batch in flight (one pair,
+or ``batch_size`` pairs for a batching scorer). Failed pairs
 (an image that does not decode, a matcher error) are recorded with their error and retried only
 with ``retry_failed``; errors that concern every pair (missing weights, a missing extra, a bad
 option) stop the run.
@@ -24,7 +25,7 @@ from ..atomic import append_line, atomic_write_json, read_jsonl
 from ..errors import ConfigError, HardMatchError, MissingExtraError, RunError, WeightsError
 from .candidates import Candidate
 from .images import write_reduced
-from .scorers import SCORERS, ScorerConfig, make_scorer
+from .scorers import ScorerConfig, make_scorer
 
 log = logging.getLogger(__name__)
 
@@ -94,7 +95,7 @@ def score_candidates(candidates: Sequence[Candidate], cfg: ScorerConfig, *, mani
     todo = [c for c in candidates if c.pair_id not in done or (retry_failed and done[c.pair_id].get("error"))]
     n_cached = len(candidates) - len(todo)
     scorer = scorer if scorer is not None else make_scorer(cfg, device=device)
-    batch = max(1, SCORERS[cfg.scorer].batch)
+    batch = max(1, int(getattr(scorer, "batch_size", 1))) if todo else 1
 
     bar = None
     if progress and todo:

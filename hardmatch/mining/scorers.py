@@ -182,6 +182,11 @@ class RomaV2Scorer:
             self._model = model
         return self._model
 
+    @property
+    def batch_size(self) -> int:
+        """Pairs per call: the table's batch where the adapter batches, else 1."""
+        return SCORERS["romav2"].batch if callable(getattr(self._get(), "certainty_batch", None)) else 1
+
     def score_pairs(self, pairs: Sequence[tuple[Path, Path]]) -> list[float]:
         model = self._get()
         batch = getattr(model, "certainty_batch", None)
@@ -200,7 +205,7 @@ class ScorerInfo:
         default_method, default_stat: what ``--scorer NAME`` alone runs.
         stats: the statistics it offers.
         window: the default (min, max) window of ``pairs filter`` for the default statistic.
-        batch: pairs handed to ``score_pairs`` at once.
+        batch: pairs handed to ``score_pairs`` at once where the scorer batches.
         description: one line.
     """
 
