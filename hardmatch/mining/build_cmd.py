@@ -12,7 +12,7 @@ from pathlib import Path
 
 from ..atomic import atomic_write_json
 from .candidates import manifest_path_of, read_candidates
-from .licences import PERMISSIVE
+from .licences import RELEASE_TIERS
 from .manifest_reader import read_manifest
 from .release import BuildConfig, build_release
 
@@ -27,8 +27,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--name", default="hardmatch", help="dataset name (default hardmatch)")
     p.add_argument("--version", dest="release_version", default="0.1.0", help="dataset version (default 0.1.0)")
     p.add_argument("--per-category", type=int, default=10, help="most pairs per category (default 10, the paper's; 0 = all)")
-    p.add_argument("--allow-licence", action="append", default=[], metavar="CODE",
-                   help=f"also allow this licence family or code (always allowed: {', '.join(PERMISSIVE)})")
+    p.add_argument("--licences", default=",".join(RELEASE_TIERS), metavar="TIERS",
+                   help=f"licence tiers a release may carry, comma-separated (default {','.join(RELEASE_TIERS)}); "
+                        "NC, ND and unknown licences are always refused")
     p.add_argument("--annotator", default=None, help="prefer this annotator's annotation where several finished one")
     p.add_argument("--no-zip", action="store_true", help="do not write <out>.zip")
     p.add_argument("--overwrite", action="store_true", help="replace an existing release folder")
@@ -39,7 +40,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     cfg = BuildConfig(
         name=args.name, version=args.release_version, per_category=args.per_category or None,
-        allowed_licences=PERMISSIVE + tuple(c.strip().lower() for c in args.allow_licence),
+        allowed_licences=tuple(t.strip() for t in args.licences.split(",") if t.strip()),
         annotator=args.annotator, make_zip=not args.no_zip,
     )
     cands = read_candidates(args.candidates)

@@ -1,13 +1,14 @@
-"""A small reader of the scraper's manifest (``data_manifest/SCHEMAS.md`` §1).
+"""The manifest (``data_manifest/SCHEMAS.md`` §1) as mining and the release build use it.
 
-Only the fields that mining and the release build use are checked; every other field is kept
-verbatim in :attr:`ManifestEntry.raw` (the build copies licence and attribution from there).
-A line that is not JSON or lacks a required field is reported as a :class:`ManifestProblem` and
-skipped, so one bad line never aborts a run; a manifest without any usable line is an error.
+Records are read and checked by the scraper's reader (:func:`hardmatch.scrape.manifest.read_manifest`,
+which raises :class:`DatasetError` naming the file and line of the first malformed record); this
+module adds what mining needs on top: a usable ``local_path`` (relative, downloaded) and a hex
+``sha1``. A record that fails these is reported as a :class:`ManifestProblem` and skipped, so one
+file never aborts a run. Every field is kept verbatim in :attr:`ManifestEntry.raw` (the build
+copies licence and attribution from there).
 """
 from __future__ import annotations
 
-import json
 import logging
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -36,7 +37,7 @@ class ManifestEntry:
         category, group, title, pageid, sha1: as in the manifest (sha1 lower-case hex).
         local_path: the downloaded image, relative to the manifest's folder (POSIX).
         path: ``local_path`` resolved against the manifest's folder.
-        line: 1-based line of the manifest (for messages).
+        line: 1-based record number (the line of a JSON-lines manifest without blank lines).
         raw: the whole JSON object (licence, author, urls, ...).
     """
 
@@ -88,41 +89,28 @@ def parse_entry(obj: Any, *, manifest: Path, line: int) -> ManifestEntry:
 
 
 def read_manifest(path: str | Path) -> tuple[list[ManifestEntry], list[ManifestProblem]]:
-    """Read ``manifest.jsonl``: the usable entries, in file order, and the skipped lines.
+    """Read ``manifest.jsonl`` (or ``.parquet``): the usable entries, in file order, and the
+    skipped records.
 
     Raises:
-        DatasetError: the file is missing or unreadable, or holds no usable entry.
+        DatasetError: the file is missing, a record is malformed (file and line named), or no
+            record is usable.
     """
+    from ..scrape.manifest import read_manifest as read_records
+
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise DatasetError("manifest not found", path) from None
-    except (OSError, UnicodeDecodeError) as e:
-        raise DatasetError(f"cannot read manifest: {e}", path) from None
     entries: list[ManifestEntry] = []
     problems: list[ManifestProblem] = []
-    lines = text.split("\n")
-    for lineno, line in enumerate(lines, start=1):
-        if not line.strip():
-            continue
+    for number, obj in enumerate(read_records(path), start=1):
         try:
-            obj = json.loads(line)
-        except json.JSONDecodeError as e:
-            if lineno >= len(lines) - 1:  # a cut-off last line of an append-only log
-                log.warning("%s:%d: cut-off last line ignored", path, lineno)
-                continue
-            problems.append(ManifestProblem(path, lineno, f"not JSON: {e.msg}"))
-            continue
-        try:
-            entries.append(parse_entry(obj, manifest=path, line=lineno))
+            entries.append(parse_entry(obj, manifest=path, line=number))
         except DatasetError as e:
-            problems.append(ManifestProblem(path, lineno, e.reason))
+            problems.append(ManifestProblem(path, number, e.reason))
     if not entries:
-        detail = f" ({len(problems)} bad lines; first: {problems[0].reason})" if problems else ""
+        detail = f" ({len(problems)} skipped; first: {problems[0].reason})" if problems else ""
         raise DatasetError(f"manifest holds no usable entry{detail}", path)
     for p in problems:
-        log.warning("skipped manifest line: %s", p)
+        log.warning("skipped manifest record: %s", p)
     return entries, problems
 
 

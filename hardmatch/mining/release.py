@@ -40,7 +40,7 @@ from ..errors import ConfigError, DatasetError, HardMatchError
 from ..pixels import inside_image
 from .candidates import Candidate, pair_folder
 from .images import LR_LONG_SIDE, jpeg_bytes, load_oriented_rgb, lr_size, orient_points, oriented_size, resize_bicubic
-from .licences import PERMISSIVE, attribution_line, check_licence, normalise_code
+from .licences import RELEASE_TIERS, attribution_line, check_licence
 from .manifest_reader import ManifestEntry
 
 log = logging.getLogger(__name__)
@@ -54,7 +54,7 @@ class BuildConfig:
     """Attributes:
         name, version: of the release (``hardmatch_dataset.json``, the zip name).
         per_category: most pairs kept per category (the paper: 10); None keeps all.
-        allowed_licences: licence families or normalised codes allowed (see :mod:`.licences`).
+        allowed_licences: licence tiers allowed (``pd``, ``cc0``, ``by``, ``by-sa``; see :mod:`.licences`).
         annotator: whose annotation to use where several finished one (default: the first by id).
         long_side: of ``A_lr``/``B_lr`` (1024 in the official release).
         make_zip: also write ``<out>.zip``.
@@ -64,13 +64,16 @@ class BuildConfig:
     name: str = "hardmatch"
     version: str = "0.1.0"
     per_category: int | None = 10
-    allowed_licences: tuple[str, ...] = PERMISSIVE
+    allowed_licences: tuple[str, ...] = RELEASE_TIERS
     annotator: str | None = None
     long_side: int = LR_LONG_SIDE
     make_zip: bool = True
     description: str = "Very hard image pairs from Wikimedia Commons with hand-clicked correspondences."
 
     def __post_init__(self) -> None:
+        bad = sorted(set(self.allowed_licences) - set(RELEASE_TIERS))
+        if bad:
+            raise ConfigError(f"unknown licence tier(s) {', '.join(bad)}; expected from {', '.join(RELEASE_TIERS)}")
         if self.per_category is not None and self.per_category < 1:
             raise ConfigError(f"--per-category must be at least 1, got {self.per_category}")
         if not self.name or "/" in self.name or not self.version or "/" in self.version:
@@ -258,7 +261,7 @@ def _image_record(e: ManifestEntry, file: str, sha256: str) -> dict:
     return {
         "file": file, "title": e.title, "pageid": e.pageid, "sha1": e.sha1, "sha256": sha256,
         "author": r.get("author", ""), "author_url": r.get("author_url", ""), "credit": r.get("credit", ""),
-        "licence": lic.get("short", ""), "licence_code": normalise_code(lic), "licence_url": lic.get("url", ""),
+        "licence": lic.get("short", ""), "licence_code": lic.get("code", ""), "licence_url": lic.get("url", ""),
         "attribution_required": bool(lic.get("attribution_required", False)),
         "description_url": r.get("description_url", ""), "curid_url": r.get("curid_url", ""),
         "attribution": attribution_line(r),

@@ -60,8 +60,18 @@ class Fixture:
         return gt if a_sha == sha1_A else gt[:, [2, 3, 0, 1]]
 
 
-def _sha1(p: Path) -> str:
-    return hashlib.sha1(p.read_bytes()).hexdigest()
+def manifest_record(**fields) -> dict:
+    """A complete manifest record (every field of SCHEMAS.md section 1) with neutral values,
+    overridden by ``fields``; for unit tests that need a manifest of tiny images."""
+    rec = {
+        "category": "Cat", "group": "viewpoint", "title": "File:x.jpg", "pageid": 1, "description_url": "",
+        "curid_url": "", "original_url": "", "thumb_url": "", "width": 1, "height": 1, "bytes": 1,
+        "mime": "image/jpeg", "sha1": "0" * 40, "uploader": "TEST FIXTURE", "upload_time": "", "license": dict(CC0),
+        "author": "TEST FIXTURE", "author_url": "", "credit": "", "capture_date": None, "gps": None,
+        "categories": [], "local_path": "x.jpg", "local_sha256": "", "local_width": 1, "local_height": 1,
+    }
+    rec.update(fields)
+    return rec
 
 
 def _entry(category, group, title, path: Path, root: Path, licence, author, pageid) -> dict:

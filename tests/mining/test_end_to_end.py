@@ -143,7 +143,7 @@ def test_build_layout_and_refusals(pipeline, shared_dir):
     report = json.loads(out.with_name(out.name + ".build.json").read_text())
     reasons = {r["pair_id"]: r["reason"] for r in report["refused"]}
     assert len(reasons) == 3
-    assert any("CC BY-NC 2.0" in r and "not permissive" in r for r in reasons.values())
+    assert any("non-commercial licence: CC BY-NC 2.0" in r for r in reasons.values())
     assert any("has 7 points" in r for r in reasons.values())
     assert any("requires attribution" in r for r in reasons.values())
     ds = open_dataset(out)

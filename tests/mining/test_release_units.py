@@ -11,32 +11,27 @@ from PIL import Image
 from hardmatch.annotations import Annotation, ImageInfo, annotation_path, append_triage, save_annotation
 from hardmatch.errors import ConfigError, DatasetError
 from hardmatch.mining.candidates import Candidate, make_pair_id
-from hardmatch.mining.licences import check_licence, licence_family, normalise_code
+from hardmatch.mining.licences import check_licence
 from hardmatch.mining.manifest_reader import read_manifest
 from hardmatch.mining.release import BuildConfig, build_release, labels_for
-
-
-@pytest.mark.parametrize("lic,fam", [
-    ({"short": "CC BY-SA 4.0"}, "cc-by-sa"), ({"code": "cc-by-4.0"}, "cc-by"), ({"code": "cc0"}, "cc0"),
-    ({"short": "Public domain"}, "pd"), ({"code": "pd-old-70"}, "pd"), ({"code": "cc-by-nc-sa-2.0"}, "cc-by-nc-sa"),
-    ({"code": "cc-by-sa-3.0-de"}, "cc-by-sa"), ({"short": "GFDL"}, "other:gfdl"), ({}, ""),
-])
-def test_licence_family(lic, fam):
-    assert licence_family(normalise_code(lic)) == fam
+from mining_fixtures import manifest_record
 
 
 def test_check_licence():
-    ok = {"license": {"short": "CC BY 2.0", "attribution_required": True}, "author": "Ann"}
-    assert check_licence(ok).ok
+    ok = {"license": {"short": "CC BY 2.0", "code": "cc-by-2.0", "attribution_required": True}, "author": "Ann"}
+    assert check_licence(ok).ok and check_licence(ok).tier == "by"
     assert not check_licence({**ok, "author": " "}).ok
     assert "requires attribution" in check_licence({**ok, "author": ""}).reason
     assert check_licence({**ok, "author": "", "credit": "Own work"}).ok
-    assert "not permissive" in check_licence({"license": {"code": "cc-by-nd-4.0"}, "author": "A"}).reason
+    assert "no-derivatives" in check_licence({"license": {"code": "cc-by-nd-4.0"}, "author": "A"}).reason
+    assert "non-commercial" in check_licence({"license": {"short": "CC BY-NC-SA 2.0"}, "author": "A"}).reason
     assert "has no licence" in check_licence({"author": "A"}).reason
-    gfdl = {"license": {"short": "GFDL", "attribution_required": False}, "author": "A"}
-    assert "--allow-licence gfdl" in check_licence(gfdl).reason
-    assert check_licence(gfdl, ("cc0", "gfdl")).ok
+    assert "unknown licence: GFDL" in check_licence({"license": {"short": "GFDL"}, "author": "A"}).reason
+    sa = {"license": {"short": "CC BY-SA 4.0", "code": "cc-by-sa-4.0"}, "author": "A"}
+    assert check_licence(sa).ok and not check_licence(sa, ("pd", "cc0", "by")).ok
     assert check_licence({"license": {"code": "cc0", "attribution_required": False}}).ok
+    with pytest.raises(ConfigError, match="unknown licence tier"):
+        BuildConfig(allowed_licences=("gfdl",))
 
 
 def test_labels_for():
@@ -56,10 +51,8 @@ def _world(tmp: Path, n_pairs: int = 2, *, licence=None):
     for k in range(2 * n_pairs):
         f = data / "img" / f"{k}.jpg"
         Image.fromarray(photo[k * 10: k * 10 + 300, k * 7: k * 7 + 400]).save(f, quality=95)
-        lines.append({"category": "Cat", "group": "viewpoint", "title": f"File:{k}.jpg", "pageid": k,
-                      "sha1": f"{k + 1:02x}" * 20, "local_path": f"img/{k}.jpg",
-                      "license": licence or {"short": "CC0", "code": "cc0", "attribution_required": False},
-                      "author": "TEST FIXTURE", "credit": ""})
+        lines.append(manifest_record(title=f"File:{k}.jpg", pageid=k, sha1=f"{k + 1:02x}" * 20,
+                                     local_path=f"img/{k}.jpg", **({"license": licence} if licence else {})))
     (data / "manifest.jsonl").write_text("".join(json.dumps(x) + "\n" for x in lines))
     entries, _ = read_manifest(data / "manifest.jsonl")
     for i in range(n_pairs):
@@ -136,5 +129,5 @@ def test_non_permissive_images_refused_by_name(tmp_path):
     entries, cands = _world(tmp_path, 1, licence={"short": "CC BY-NC-ND 3.0", "attribution_required": True})
     ann = tmp_path / "ann"
     _annotate(ann, cands[0])
-    with pytest.raises(DatasetError, match=r"image A 'File:0.jpg' licence 'CC BY-NC-ND 3.0' is not permissive"):
+    with pytest.raises(DatasetError, match=r"image A 'File:0.jpg' is refused: non-commercial licence: CC BY-NC-ND 3.0"):
         build_release(cands, entries, ann, tmp_path / "rel", BuildConfig(make_zip=False))

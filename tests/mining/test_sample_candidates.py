@@ -14,6 +14,7 @@ from hardmatch.mining.candidates import (Candidate, category_slug, make_pair_id,
                                          write_candidates)
 from hardmatch.mining.manifest_reader import read_manifest
 from hardmatch.mining.sample import SampleConfig, dhash, hamming, sample_pairs
+from mining_fixtures import manifest_record
 
 
 def _img(path: Path, seed: int, size=(64, 48)) -> Path:
@@ -31,32 +32,37 @@ def _manifest(tmp: Path, cats: dict[str, int], *, extra: list[str] = ()) -> Path
         for i in range(n):
             k += 1
             f = _img(tmp / "img" / f"{k}.png", k)
-            lines.append(json.dumps({"category": cat, "group": "viewpoint", "title": f"File:{k}.png", "pageid": k,
-                                     "sha1": f"{k:040x}", "local_path": f"img/{k}.png"}))
+            lines.append(json.dumps(manifest_record(category=cat, title=f"File:{k}.png", pageid=k, sha1=f"{k:040x}",
+                                                    local_path=f"img/{k}.png")))
     m = tmp / "manifest.jsonl"
     m.write_text("\n".join(lines + list(extra)) + "\n")
     return m
 
 
-def test_manifest_bad_lines_are_skipped_with_their_line(tmp_path):
+def test_manifest_records_mining_cannot_use_are_skipped(tmp_path):
     m = _manifest(tmp_path, {"X": 2}, extra=[
-        "{not json", json.dumps({"category": "X"}),
-        json.dumps({"category": "X", "group": "g", "title": "t", "pageid": 1, "sha1": "zz", "local_path": "a"}),
-        json.dumps({"category": "X", "group": "g", "title": "t", "pageid": 1, "sha1": "a" * 40, "local_path": "/abs"}),
-        json.dumps({"category": "X", "group": "g", "title": "t", "pageid": True, "sha1": "a" * 40, "local_path": "a"}),
+        json.dumps(manifest_record(category="X", sha1="zz")),
+        json.dumps(manifest_record(category="X", sha1="a" * 40, local_path="/abs/x.jpg")),
+        json.dumps(manifest_record(category="X", sha1="a" * 40, local_path=None)),
     ])
     entries, problems = read_manifest(m)
     assert len(entries) == 2
     reasons = [(p.line, p.reason) for p in problems]
-    assert [r[0] for r in reasons] == [3, 4, 5, 6, 7]
-    assert "not JSON" in reasons[0][1] and "missing field 'group'" in reasons[1][1]
-    assert "not a hex digest" in reasons[2][1] and "relative to the manifest" in reasons[3][1]
-    assert "'pageid'" in reasons[4][1]
+    assert [r[0] for r in reasons] == [3, 4, 5]
+    assert "not a hex digest" in reasons[0][1] and "relative to the manifest" in reasons[1][1]
+    assert "'local_path' must be a non-empty str" in reasons[2][1]
+
+
+def test_malformed_manifest_record_names_file_and_line(tmp_path):
+    m = _manifest(tmp_path, {"X": 2}, extra=["{not json"])
+    with pytest.raises(DatasetError, match="not valid JSON") as e:
+        read_manifest(m)
+    assert e.value.path == m and e.value.line == 3
 
 
 def test_manifest_without_usable_lines_is_an_error(tmp_path):
     m = tmp_path / "m.jsonl"
-    m.write_text("[1]\n\n")
+    m.write_text(json.dumps(manifest_record(local_path=None)) + "\n")
     with pytest.raises(DatasetError, match=r"m\.jsonl: manifest holds no usable entry"):
         read_manifest(m)
     with pytest.raises(DatasetError, match="manifest not found"):
@@ -153,10 +159,10 @@ def test_near_duplicates_are_never_paired_and_missing_images_left_out(tmp_path):
     img = tmp_path / "img"
     Image.open(img / "1.png").convert("RGB").save(img / "dup.jpg", quality=70)  # re-encoded copy of 1
     lines = m.read_text().splitlines()
-    lines.append(json.dumps({"category": "A", "group": "viewpoint", "title": "File:dup", "pageid": 99,
-                             "sha1": "f" * 40, "local_path": "img/dup.jpg"}))
-    lines.append(json.dumps({"category": "A", "group": "viewpoint", "title": "File:gone", "pageid": 98,
-                             "sha1": "e" * 40, "local_path": "img/gone.jpg"}))
+    lines.append(json.dumps(manifest_record(category="A", title="File:dup", pageid=99, sha1="f" * 40,
+                                            local_path="img/dup.jpg")))
+    lines.append(json.dumps(manifest_record(category="A", title="File:gone", pageid=98, sha1="e" * 40,
+                                            local_path="img/gone.jpg")))
     m.write_text("\n".join(lines) + "\n")
     assert hamming(dhash(img / "1.png"), dhash(img / "dup.jpg")) <= 6
     entries, _ = read_manifest(m)
