@@ -56,11 +56,14 @@ def _setup_logging(verbose: int, quiet: bool) -> None:
 def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     parser = build_parser()
-    # Parse the command name first, then let its module add its own arguments.
-    pre, _ = parser.parse_known_args(argv)
+    # Parse the command name first, then let its module add its own arguments. Help flags wait
+    # for the second parse, so `hardmatch COMMAND --help` lists the command's own options.
+    help_flags = ("-h", "--help")
+    pre, _ = parser.parse_known_args([a for a in argv if a not in help_flags])
     if pre.command is None:
-        parser.print_help(sys.stderr)
-        return 2
+        wants_help = any(a in help_flags for a in argv)
+        parser.print_help(sys.stdout if wants_help else sys.stderr)
+        return 0 if wants_help else 2
     module_name = COMMANDS[pre.command][0]
     try:
         module = importlib.import_module(module_name)
