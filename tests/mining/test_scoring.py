@@ -204,3 +204,10 @@ def test_cli_errors(tmp_path):
     assert p.returncode in (2, 3) and "romav2" in p.stderr and "Traceback" not in p.stderr
     p = run_cli("pairs", "sample", str(tmp_path / "none.jsonl"), cwd=tmp_path)
     assert p.returncode == 1 and "manifest not found" in p.stderr
+
+
+def test_command_help_lists_its_options(tmp_path):
+    p = run_cli("pairs", "score", "--help", cwd=tmp_path)
+    assert p.returncode == 0 and "--scorer" in p.stdout and "--retry-failed" in p.stdout
+    p = run_cli("build", "--help", cwd=tmp_path)
+    assert p.returncode == 0 and "--annotations" in p.stdout and "--strict" in p.stdout
