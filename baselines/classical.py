@@ -1,5 +1,8 @@
 """Classical OpenCV matchers: detector + descriptor, nearest-neighbour matching with ratio
-and/or mutual tests. Upstream convention: OpenCV ``KeyPoint.pt`` (pixel centres at integers)."""
+and/or mutual tests. Upstream convention: OpenCV ``KeyPoint.pt`` (pixel centres at integers).
+
+Detectors: ``sift``, ``rootsift`` (SIFT keypoints, RootSIFT descriptors), ``orb`` and ``akaze``
+(binary descriptors, Hamming distance). CPU only (OpenCV); ``device`` is accepted and ignored."""
 from __future__ import annotations
 
 from pathlib import Path
@@ -9,10 +12,42 @@ import numpy as np
 from hardmatch.errors import ConfigError, DatasetError
 from hardmatch.matcher import Matcher
 
+def _sift(n: int):
+    import cv2
+
+    return cv2.SIFT_create(nfeatures=n)
+
+
+def _orb(n: int):
+    import cv2
+
+    return cv2.ORB_create(nfeatures=n)
+
+
+def _akaze(n: int):
+    import cv2
+
+    # OpenCV 5 moved AKAZE into the contrib module xfeatures2d; 4.x has it at the top level.
+    make = getattr(cv2, "AKAZE_create", None) or cv2.xfeatures2d.AKAZE_create
+    return make()  # no feature cap in OpenCV: _detect keeps the n strongest
+
+
 _DETECTORS = {
-    # name -> (factory(max_features), norm)
-    "sift": (lambda n: __import__("cv2").SIFT_create(nfeatures=n), "l2"),
+    # name -> (factory(max_features), descriptor norm)
+    "sift": (_sift, "l2"),
+    "rootsift": (_sift, "l2"),  # SIFT + the RootSIFT map of the descriptors (see root_sift)
+    "orb": (_orb, "hamming"),
+    "akaze": (_akaze, "hamming"),
 }
+
+
+def root_sift(desc: np.ndarray, eps: float = 1e-7) -> np.ndarray:
+    """RootSIFT (Arandjelovic & Zisserman, CVPR 2012): L1-normalize each (N, 128) SIFT descriptor,
+    take the element-wise square root; the result has unit L2 norm, so that L2 distances of
+    RootSIFT compare as the Hellinger kernel of SIFT. float32 (N, 128)."""
+    d = np.asarray(desc, dtype=np.float32)
+    d = d / (np.abs(d).sum(axis=1, keepdims=True) + eps)
+    return np.sqrt(d)
 
 
 def read_gray(path: Path) -> np.ndarray:
@@ -69,6 +104,7 @@ class OpenCVMatcher(Matcher):
         super().__init__(device=device, detector=detector, max_features=max_features, ratio=ratio, mutual=mutual)
         if detector not in _DETECTORS:
             raise ConfigError(f"unknown OpenCV detector {detector!r}; expected one of {', '.join(_DETECTORS)}")
+        self.detector = detector
         self._make, self._norm = _DETECTORS[detector]
         self.max_features = int(max_features)
         self.ratio = float(ratio)
@@ -77,6 +113,13 @@ class OpenCVMatcher(Matcher):
     def _detect(self, path: Path) -> tuple[np.ndarray, np.ndarray | None]:
         det = self._make(self.max_features)
         kps, desc = det.detectAndCompute(read_gray(path), None)
+        if desc is not None and self.detector != "sift" and len(kps) > self.max_features:
+            # keep the strongest (AKAZE has no cap of its own); a stable sort keeps ties in order
+            keep = np.argsort(-np.array([k.response for k in kps]), kind="stable")[: self.max_features]
+            keep.sort()
+            kps, desc = [kps[i] for i in keep], desc[keep]
+        if desc is not None and self.detector == "rootsift":
+            desc = root_sift(desc)
         xy = np.array([k.pt for k in kps], dtype=np.float64).reshape(-1, 2)
         return xy, desc
 

@@ -140,11 +140,19 @@ def _load_factory(spec: MethodSpec):
         raise MissingExtraError(_missing_msg(spec, e)) from None
 
 
+#: The distribution name of this toolkit (pyproject ``[project] name``), for install commands.
+DIST_NAME = "hardmatch-toolkit"
+
+
+def install_command(spec: MethodSpec) -> str:
+    """The pip command that installs the extra of ``spec``."""
+    return f"pip install '{DIST_NAME}[{spec.extra or 'all'}]'"
+
+
 def _missing_msg(spec: MethodSpec, e: ImportError) -> str:
-    extra = spec.extra or "all"
     return (
         f"method {spec.name!r} needs a package that is not installed ({e.name or e}). "
-        f"Install it with: pip install 'hardmatch[{extra}]'"
+        f"Install it with: {install_command(spec)}"
     )
 
 

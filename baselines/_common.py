@@ -1,0 +1,79 @@
+"""Helpers the torch adapters share: image decoding, device handling, mixed precision.
+
+Importing this module imports neither torch nor OpenCV; each helper imports what it needs.
+"""
+from __future__ import annotations
+
+import contextlib
+from pathlib import Path
+from typing import Any, Iterator
+
+import numpy as np
+
+from hardmatch.errors import ConfigError, DatasetError
+
+
+def read_rgb(path: Path) -> np.ndarray:
+    """Decode an image file to uint8 RGB (H, W, 3) as stored: no EXIF rotation, like the
+    official protocol (whose GT refers to the stored pixel grid)."""
+    import cv2
+
+    img = cv2.imread(str(path), cv2.IMREAD_COLOR | cv2.IMREAD_IGNORE_ORIENTATION)
+    if img is None:
+        raise DatasetError("cannot decode image", path)
+    return np.ascontiguousarray(img[..., ::-1])
+
+
+def rgb_tensor(path: Path, device: Any):
+    """(1, 3, H, W) float32 in [0, 1] on ``device``, from :func:`read_rgb`."""
+    import torch
+
+    img = read_rgb(path)
+    return torch.from_numpy(img).permute(2, 0, 1)[None].to(device=device, dtype=torch.float32) / 255.0
+
+
+def torch_device(device: str):
+    """A ``torch.device`` for a resolved device name; a clear error where it is not usable."""
+    import torch
+
+    try:
+        dev = torch.device(device)
+    except RuntimeError as e:
+        raise ConfigError(f"unknown device {device!r}: {e}") from None
+    if dev.type == "cuda" and not torch.cuda.is_available():
+        raise ConfigError("device 'cuda' was asked for but torch sees no CUDA GPU here; use --device cpu")
+    if dev.type == "mps" and not (getattr(torch.backends, "mps", None) and torch.backends.mps.is_available()):
+        raise ConfigError("device 'mps' was asked for but it is not available here; use --device cpu")
+    return dev
+
+
+def check_import_device(package: str, picked: Any, requested: Any) -> None:
+    """Some packages (lomatch, romav2) choose a device once, at import, and move tensors there
+    inside their own code. Running them on another device would mix devices mid-way, so refuse
+    a request that differs from their choice, with the way out."""
+    if getattr(picked, "type", str(picked)) != requested.type:
+        raise ConfigError(
+            f"{package} chose device {str(picked)!r} when it was imported and moves its tensors there "
+            f"itself, so it cannot run on {str(requested)!r} in this process. To run it on the CPU of a "
+            f"GPU machine, hide the GPU: CUDA_VISIBLE_DEVICES= hardmatch ..."
+        )
+
+
+@contextlib.contextmanager
+def autocast(device: Any, enabled: bool, dtype: Any = None) -> Iterator[None]:
+    """Mixed precision on CUDA when ``enabled`` (bfloat16 where the GPU has it, else float16,
+    unless ``dtype`` is given); a no-op on CPU/MPS, where the authors run float32."""
+    import torch
+
+    if not enabled or device.type != "cuda":
+        yield
+        return
+    if dtype is None:
+        dtype = torch.bfloat16 if torch.cuda.get_device_capability(device)[0] >= 8 else torch.float16
+    with torch.autocast(device_type="cuda", dtype=dtype):
+        yield
+
+
+def to_numpy(t: Any) -> np.ndarray:
+    """A torch tensor (any device/dtype) as a float64 numpy array."""
+    return t.detach().float().cpu().numpy().astype(np.float64)
