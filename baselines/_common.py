@@ -77,3 +77,37 @@ def autocast(device: Any, enabled: bool, dtype: Any = None) -> Iterator[None]:
 def to_numpy(t: Any) -> np.ndarray:
     """A torch tensor (any device/dtype) as a float64 numpy array."""
     return t.detach().float().cpu().numpy().astype(np.float64)
+
+
+def sample_field(field_hwc: Any, xy: np.ndarray, size: tuple[int, int]) -> np.ndarray:
+    """Bilinearly sample a dense (H', W', C) torch field laid over an image of ``size`` = (W, H)
+    at (M, 2) corner-convention pixels ``xy``; returns (M, C) float64. The field's cells are
+    pixel-aligned with the image (``align_corners=False``), as RoMa's warps."""
+    import torch
+    import torch.nn.functional as F
+
+    W, H = size
+    q = torch.as_tensor(np.asarray(xy, dtype=np.float64), dtype=torch.float32, device=field_hwc.device)
+    grid = torch.stack([2 * q[:, 0] / W - 1, 2 * q[:, 1] / H - 1], -1)[None, None]
+    f = field_hwc.float().permute(2, 0, 1)[None]
+    out = F.grid_sample(f, grid, mode="bilinear", align_corners=False)[0, :, 0].T
+    return to_numpy(out)
+
+
+def normalized_to_pixels(xy_n: np.ndarray, size: tuple[int, int]) -> np.ndarray:
+    """(M, 2) normalized [-1, 1] coordinates -> corner-convention pixels of an image of
+    ``size`` = (W, H): x = W (u + 1) / 2 (RoMa's and LoMa's ``to_pixel``)."""
+    W, H = size
+    xy_n = np.asarray(xy_n, dtype=np.float64)
+    return np.stack([W * (xy_n[:, 0] + 1) / 2, H * (xy_n[:, 1] + 1) / 2], -1)
+
+
+@contextlib.contextmanager
+def seeded(seed: int) -> Iterator[None]:
+    """Run a block with torch's global RNG seeded, restoring the RNG state after (so sampling
+    is deterministic and the caller's RNG is left as it was)."""
+    import torch
+
+    with torch.random.fork_rng(devices=[torch.cuda.current_device()] if torch.cuda.is_available() else []):
+        torch.manual_seed(seed)
+        yield

@@ -1,0 +1,139 @@
+"""LoMa (ECCV 2026) through ``lomatch`` (import ``loma``): DaD keypoints, DeDoDe descriptors,
+a LightGlue-style transformer matcher.
+
+Upstream convention: ``loma`` returns pixels of the given images in the corner convention
+(``x = W (u + 1) / 2``), so no conversion is needed.
+
+Inference follows the paper (HardMatch, Table 3): 4096 DaD keypoints (DaD sees the long side
+resized to 1024), the DeDoDe descriptor reads 784 x 784, 9 transformer layers, match filter
+threshold 0.1, mutual nearest neighbours of the final assignment. This is ``LoMa.match`` step for
+step (``detect_and_describe`` of each image, the transformer, ``filter_matches``), written out so
+that the adapter also returns the match scores and can append query points.
+
+Mixed precision: on CUDA the transformer runs under the authors' autocast (bfloat16 on Ampere or
+newer, else float16, as ``loma.device.amp_dtype``); on CPU it runs float32 (``mixed_precision`` is
+passed to ``LoMa.Cfg.mp`` only on CUDA) because bfloat16 autocast is slow on most CPUs.
+
+Known flaw handled: ``loma`` picks its device when it is imported (cuda, else mps, else cpu) and
+moves tensors there inside its own code. The adapter resolves the requested device at call time
+and refuses, with the way out, a device that differs from that choice (see
+:func:`baselines._common.check_import_device`); modules are moved to the device explicitly.
+
+Weights: ``dad.pth``, the variant's checkpoint and, for B/L/G, DINOv2 ViT-L/14 (the DeDoDe-G
+encoder), all from the torch hub cache. The adapter checks them first and raises one
+:class:`~hardmatch.errors.WeightsError` naming every missing file; ``loma`` then loads them from the
+cache (never from the network, as every file is present).
+
+Correspondence protocol: the query points of A are appended to A's DaD keypoints and described
+with them; a query's prediction is its matched B keypoint, invalid when unmatched.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from hardmatch.errors import ConfigError
+from hardmatch.matcher import Matcher
+from hardmatch.weights import require
+
+from ._common import check_import_device, normalized_to_pixels, to_numpy, torch_device
+from .catalog import W_DAD, W_DINOV2_L, W_LOMA_B, W_LOMA_B128, W_LOMA_G, W_LOMA_L
+
+#: variant -> (loma preset class name, weight files, method name)
+VARIANTS: dict[str, tuple[str, tuple, str]] = {
+    "B128": ("LoMaB128", (W_DAD, W_LOMA_B128), "loma-b128"),
+    "B": ("LoMaB", (W_DAD, W_DINOV2_L, W_LOMA_B), "loma-b"),
+    "L": ("LoMaL", (W_DAD, W_DINOV2_L, W_LOMA_L), "loma-l"),
+    "G": ("LoMaG", (W_DAD, W_DINOV2_L, W_LOMA_G), "loma-g"),
+}
+
+
+class LoMaMatcher(Matcher):
+    """LoMa-B128/B/L/G.
+
+    Config: ``variant`` (B128, B, L, G), ``num_keypoints`` (DaD keypoints per image),
+    ``n_layers`` (transformer layers used, <= 9), ``filter_threshold``, ``mixed_precision``
+    (CUDA only).
+    """
+
+    convention = "corner"
+    supports_locate = True
+
+    def __init__(self, *, device: str = "auto", variant: str = "G", num_keypoints: int = 4096, n_layers: int = 9,
+                 filter_threshold: float = 0.1, mixed_precision: bool = True) -> None:
+        super().__init__(device=device, variant=variant, num_keypoints=num_keypoints, n_layers=n_layers,
+                         filter_threshold=filter_threshold, mixed_precision=mixed_precision)
+        if variant not in VARIANTS:
+            raise ConfigError(f"unknown LoMa variant {variant!r}; expected one of {', '.join(VARIANTS)}")
+        if not 1 <= int(n_layers) <= 9:
+            raise ConfigError(f"n_layers must be in 1..9 (LoMa is trained with 9), got {n_layers}")
+        if int(num_keypoints) < 1:
+            raise ConfigError(f"num_keypoints must be >= 1, got {num_keypoints}")
+        self.variant = variant
+        self.num_keypoints = int(num_keypoints)
+        self.n_layers = int(n_layers)
+        self.filter_threshold = float(filter_threshold)
+        self.mixed_precision = bool(mixed_precision)
+        self._models: dict[str, Any] = {}
+
+    def _build(self):
+        dev = torch_device(self.device)
+        key = str(dev)
+        if key not in self._models:
+            preset, files, method = VARIANTS[self.variant]
+            require(files, method=method)
+            import loma
+            import loma.device
+
+            check_import_device("lomatch", loma.device.device, dev)
+            cfg = getattr(loma, preset)(num_keypoints=self.num_keypoints, n_layers=self.n_layers,
+                                        filter_threshold=self.filter_threshold, compile=False,
+                                        mp=self.mixed_precision and dev.type == "cuda")
+            self._models[key] = loma.LoMa(cfg).to(dev).eval()
+        return dev, self._models[key]
+
+    def _run(self, path_A: Path, path_B: Path, query_A: np.ndarray | None = None):
+        """(kpts_A (N, 2), kpts_B (N', 2) normalized [-1, 1], m0 (N,), mscores0 (N,), sizes)."""
+        import torch
+        from loma.loma import filter_matches
+
+        dev, model = self._build()
+        with torch.inference_mode():
+            kB, dB, hB, wB = model.detect_and_describe(str(path_B), self.num_keypoints)
+            if query_A is None:
+                kA, dA, hA, wA = model.detect_and_describe(str(path_A), self.num_keypoints)
+            else:
+                from PIL import Image
+
+                wA, hA = Image.open(path_A).size
+                kA = model._detector.detect_from_path(str(path_A), num_keypoints=self.num_keypoints)["keypoints"]
+                q = torch.as_tensor(query_A, dtype=kA.dtype, device=kA.device)
+                q_n = torch.stack([2 * q[:, 0] / wA - 1, 2 * q[:, 1] / hA - 1], -1)
+                kA = torch.cat([kA, q_n[None]], 1)
+                dA = model._descriptor.describe_keypoints_from_path(str(path_A), kA)["descriptions"]
+            scores = model(kA, kB, dA, dB)["scores"]
+            m0, _, ms0, _ = filter_matches(scores, self.filter_threshold)
+        return kA[0], kB[0], m0[0], ms0[0], (wA, hA), (wB, hB)
+
+    @staticmethod
+    def _pixels(k_n, size):
+        return normalized_to_pixels(to_numpy(k_n), size)
+
+    def _match(self, path_A: Path, path_B: Path):
+        kA, kB, m0, ms0, sA, sB = self._run(path_A, path_B)
+        valid = m0 > -1
+        return (self._pixels(kA[valid], sA), self._pixels(kB[m0[valid]], sB), to_numpy(ms0[valid]))
+
+    def _locate(self, path_A: Path, path_B: Path, query_A: np.ndarray):
+        M = int(np.asarray(query_A).shape[0])
+        if M == 0:
+            return np.zeros((0, 2)), np.zeros(0, dtype=bool)
+        kA, kB, m0, _, _, sB = self._run(path_A, path_B, np.asarray(query_A, dtype=np.float64))
+        mq = m0[-M:]
+        valid = (mq > -1).cpu().numpy()
+        pred = np.full((M, 2), np.nan)
+        if valid.any():
+            pred[valid] = self._pixels(kB[mq[mq > -1]], sB)
+        return pred, valid

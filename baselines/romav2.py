@@ -1,0 +1,123 @@
+"""RoMa v2 (Edstedt et al., 2025) through ``romav2``.
+
+Upstream convention: normalized warps with pixel-aligned cells; ``to_pixel_coordinates`` gives
+the corner convention.
+
+Inference follows the authors: ``RoMaV2(Cfg(setting="precise"))`` (800 px matching, 1280 px
+refinement, bidirectional), ``match`` then ``sample(preds, 5000)`` as their MegaDepth-1500
+benchmark. ``torch.multinomial`` draws the samples; the adapter seeds it (``seed``) inside a
+forked RNG. Mixed precision is the package's own (bfloat16 autocast in its DINOv3 and refiners).
+
+Known flaws handled: ``romav2`` picks its device at import and moves tensors there itself, so the
+adapter refuses a requested device that differs (the error says how to force the CPU); importing
+it installs a logging handler on its own ``romav2`` logger (upstream, not ours).
+
+Weights: ``romav2.0.1.pt`` from the hub cache (checked first, then loaded by romav2), plus the
+DINOv3 model code that romav2 fetches with ``torch.hub.load`` into ``<hub>/facebookresearch_dinov3_<commit>``;
+both must be there, else one :class:`~hardmatch.errors.WeightsError` says what to do.
+
+Pair mining uses :meth:`RoMaV2Matcher.certainty` as a scorer.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from hardmatch.dataset import image_size
+from hardmatch.errors import ConfigError, WeightsError
+from hardmatch.matcher import Matcher
+from hardmatch.weights import hub_dir, require
+
+from ._common import check_import_device, normalized_to_pixels, sample_field, seeded, to_numpy, torch_device
+from .catalog import W_ROMAV2
+
+#: The DINOv3 code romav2 2.0.1 loads through torch hub (repo and commit from romav2/features.py).
+DINOV3_REPO = "facebookresearch/dinov3"
+DINOV3_COMMIT = "adc254450203739c8149213a7a69d8d905b4fcfa"
+SETTINGS = ("turbo", "fast", "base", "precise", "mega1500", "scannet1500", "wxbs", "satast")
+
+
+def dinov3_code_dir() -> Path:
+    """Where torch hub keeps the DINOv3 code romav2 needs."""
+    return hub_dir() / f"{DINOV3_REPO.replace('/', '_')}_{DINOV3_COMMIT}"
+
+
+class RoMaV2Matcher(Matcher):
+    """RoMa v2.
+
+    Config: ``num_matches`` sampled per pair, ``setting`` (one of :data:`SETTINGS`), ``seed``.
+    """
+
+    convention = "corner"
+    supports_locate = True
+
+    def __init__(self, *, device: str = "auto", num_matches: int = 5000, setting: str = "precise",
+                 seed: int = 0) -> None:
+        super().__init__(device=device, num_matches=num_matches, setting=setting, seed=seed)
+        if setting not in SETTINGS:
+            raise ConfigError(f"unknown RoMa v2 setting {setting!r}; expected one of {', '.join(SETTINGS)}")
+        if int(num_matches) < 1:
+            raise ConfigError(f"num_matches must be >= 1, got {num_matches}")
+        self.num_matches = int(num_matches)
+        self.setting = setting
+        self.seed = int(seed)
+        self._models: dict[str, Any] = {}
+
+    def _build(self):
+        dev = torch_device(self.device)
+        key = str(dev)
+        if key not in self._models:
+            require((W_ROMAV2,), method="romav2")
+            code = dinov3_code_dir()
+            if not (code / "hubconf.py").is_file():
+                raise WeightsError(
+                    f"romav2 needs the DINOv3 model code that torch hub keeps at {code} (repo "
+                    f"{DINOV3_REPO} at commit {DINOV3_COMMIT}); it is not there. Online, fetch it once with: "
+                    f"python -c \"import torch; torch.hub.load('{DINOV3_REPO}:{DINOV3_COMMIT}', "
+                    f"'dinov3_vitl16', pretrained=False, skip_validation=True)\"; offline, copy that folder "
+                    f"from a machine that has it."
+                )
+            import romav2
+            import romav2.device
+
+            check_import_device("romav2", romav2.device.device, dev)
+            model = romav2.RoMaV2(romav2.RoMaV2.Cfg(setting=self.setting, compile=False))
+            self._models[key] = model.to(dev).eval()
+        return dev, self._models[key]
+
+    def _preds(self, path_A: Path, path_B: Path):
+        _, model = self._build()
+        return model, model.match(str(path_A), str(path_B))
+
+    def _match(self, path_A: Path, path_B: Path):
+        import torch
+
+        (W_A, H_A), (W_B, H_B) = image_size(path_A), image_size(path_B)
+        with torch.inference_mode():
+            model, preds = self._preds(path_A, path_B)
+            with seeded(self.seed):
+                matches, conf, _, _ = model.sample(preds, self.num_matches)
+            kA, kB = model.to_pixel_coordinates(matches, H_A, W_A, H_B, W_B)
+        return to_numpy(kA), to_numpy(kB), to_numpy(conf)
+
+    def _locate(self, path_A: Path, path_B: Path, query_A: np.ndarray):
+        import torch
+
+        size_A, size_B = image_size(path_A), image_size(path_B)
+        with torch.inference_mode():
+            _, preds = self._preds(path_A, path_B)
+            pred = normalized_to_pixels(sample_field(preds["warp_AB"][0], query_A, size_A), size_B)
+        return pred, np.isfinite(pred).all(axis=1)
+
+    def certainty(self, path_A: str | Path, path_B: str | Path) -> np.ndarray:
+        """RoMa v2's certainty (overlap) map of A -> B: (H, W) float32 in [0, 1] on the model's
+        output grid over image A (``setting`` "precise": 1280 x 1280; cell (i, j) covers the
+        pixels of A around ((j + 0.5) W_A / W, (i + 0.5) H_A / H))."""
+        import torch
+
+        with torch.inference_mode():
+            _, preds = self._preds(Path(path_A), Path(path_B))
+            ov = preds["overlap_AB"][0, ..., 0]
+        return np.clip(ov.float().cpu().numpy(), 0.0, 1.0).astype(np.float32)
