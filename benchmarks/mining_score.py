@@ -34,8 +34,10 @@ CONFIGS = {
         ScorerConfig(scorer="matches", method="sift", stat="inliers"),
     "matches:sift (512 px, 2000 features, inliers)":
         ScorerConfig(scorer="matches", method="sift", stat="inliers", image_size=512, method_config={"max_features": 2000}),
-    "matches:aliked-lg (1024 px, score_q0.99)":
-        ScorerConfig(scorer="matches", method="aliked-lg", stat="score_quantile"),
+    "matches:aliked-lg (1024 px, inliers)":
+        ScorerConfig(scorer="matches", method="aliked-lg", stat="inliers"),
+    "matches:xfeat (1024 px, inliers)":
+        ScorerConfig(scorer="matches", method="xfeat", stat="inliers"),
     "romav2 (max of certainty)": ScorerConfig(scorer="romav2", method="romav2", stat="max"),
 }
 

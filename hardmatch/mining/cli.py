@@ -122,6 +122,10 @@ def run_score(args: argparse.Namespace) -> int:
     scored, summary = score_candidates(cands, cfg, manifest_dir=manifest.parent, cache_dir=cache, device=args.device,
                                        retry_failed=args.retry_failed, progress=not args.no_progress)
     write_candidates(out, scored)
+    if all(c.score is None for c in scored):
+        first = next(c for c in scored if c.error)
+        raise DatasetError(f"no pair could be scored (first error: {first.pair_id}: {first.error}); "
+                           f"fix the inputs and rerun with --retry-failed", args.candidates)
     rate = f", {summary.pairs_per_s:.2f} pairs/s" if summary.pairs_per_s else ""
     print(f"{summary.n_pairs} pairs ({summary.n_cached} from the cache, {summary.n_scored} scored, "
           f"{summary.n_failed} failed{rate}) scorer {cfg.label} -> {out}")

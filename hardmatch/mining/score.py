@@ -95,6 +95,8 @@ def score_candidates(candidates: Sequence[Candidate], cfg: ScorerConfig, *, mani
     todo = [c for c in candidates if c.pair_id not in done or (retry_failed and done[c.pair_id].get("error"))]
     n_cached = len(candidates) - len(todo)
     scorer = scorer if scorer is not None else make_scorer(cfg, device=device)
+    if todo and hasattr(scorer, "prepare"):
+        scorer.prepare()
     batch = max(1, int(getattr(scorer, "batch_size", 1))) if todo else 1
 
     bar = None

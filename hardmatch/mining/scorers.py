@@ -127,6 +127,16 @@ def map_statistic(certainty: np.ndarray, stat: str, quantile: float = 0.99) -> f
 
 # --------------------------------------------------------------------------- scorers
 
+def build_method(cfg: ScorerConfig, device: str):
+    """The registered method a scorer runs, built after its weight files are found, so missing
+    weights raise one :class:`WeightsError` before any pair (adapters load weights lazily)."""
+    from ..registry import build_matcher, get_spec
+    from ..weights import require
+
+    require(get_spec(cfg.method).weights, method=cfg.method, check=False)
+    return build_matcher(cfg.method, device=device, overrides=cfg.method_config)
+
+
 class MatchesScorer:
     """Statistic of the matches of a registered method (CPU, offline with ``sift``)."""
 
@@ -137,10 +147,12 @@ class MatchesScorer:
 
     def _get(self):
         if self._matcher is None:
-            from ..registry import build_matcher
-
-            self._matcher = build_matcher(self.cfg.method, device=self.device, overrides=self.cfg.method_config)
+            self._matcher = build_method(self.cfg, self.device)
         return self._matcher
+
+    def prepare(self) -> None:
+        """Build the matcher now, so a missing extra or bad option stops the run before any pair."""
+        self._get()
 
     def score_pairs(self, pairs: Sequence[tuple[Path, Path]]) -> list[float]:
         """Scores of (path_A, path_B) pairs, one each."""
@@ -171,9 +183,7 @@ class RomaV2Scorer:
 
     def _get(self):
         if self._model is None:
-            from ..registry import build_matcher
-
-            model = build_matcher(self.cfg.method, device=self.device, overrides=self.cfg.method_config)
+            model = build_method(self.cfg, self.device)
             if not callable(getattr(model, "certainty", None)):
                 raise ConfigError(
                     f"method {self.cfg.method!r} has no certainty(path_A, path_B) map; the romav2 scorer "
@@ -181,6 +191,10 @@ class RomaV2Scorer:
                 )
             self._model = model
         return self._model
+
+    def prepare(self) -> None:
+        """Load the model now: missing weights stop the run before any pair is tried."""
+        self._get()
 
     @property
     def batch_size(self) -> int:

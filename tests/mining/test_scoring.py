@@ -106,7 +106,7 @@ def _cands(tmp: Path, n: int, *, broken: int | None = None) -> tuple[list[Candid
 
 def test_romav2_wiring_statistic_and_cache(tmp_path, monkeypatch):
     fake = _FakeCertainty()
-    monkeypatch.setattr("hardmatch.registry.build_matcher", lambda name, **kw: fake)
+    monkeypatch.setattr("hardmatch.mining.scorers.build_method", lambda cfg, device: fake)
     cands, d = _cands(tmp_path, 4)
     cfg = ScorerConfig(scorer="romav2", method="romav2", stat="max", image_size=64)
     out, summ = score_candidates(cands, cfg, manifest_dir=d, cache_dir=tmp_path / "cache", progress=False)
@@ -121,19 +121,16 @@ def test_romav2_wiring_statistic_and_cache(tmp_path, monkeypatch):
 
 
 def test_romav2_missing_weights_stops_the_run(tmp_path, monkeypatch):
-    def no_weights(name, **kw):
-        raise WeightsError("romav2: weights file romav2.pt is missing (run: hardmatch weights fetch romav2)")
-
-    monkeypatch.setattr("hardmatch.registry.build_matcher", no_weights)
+    monkeypatch.setenv("TORCH_HOME", str(tmp_path / "empty-torch-home"))  # the real weight lookup finds nothing
     cands, d = _cands(tmp_path, 2)
     cfg = ScorerConfig(scorer="romav2", method="romav2", stat="max", image_size=64)
-    with pytest.raises(WeightsError, match="weights file"):
+    with pytest.raises(WeightsError, match="romav2.0.1.pt"):
         score_candidates(cands, cfg, manifest_dir=d, cache_dir=tmp_path / "cache", progress=False)
     assert not (next((tmp_path / "cache").glob("romav2-*")) / "scores.jsonl").exists()  # nothing recorded
 
 
 def test_romav2_needs_a_certainty_map(tmp_path, monkeypatch):
-    monkeypatch.setattr("hardmatch.registry.build_matcher", lambda name, **kw: object())
+    monkeypatch.setattr("hardmatch.mining.scorers.build_method", lambda cfg, device: object())
     cands, d = _cands(tmp_path, 1)
     with pytest.raises(ConfigError, match="has no certainty"):
         score_candidates(cands, ScorerConfig(scorer="romav2", method="sift", stat="max", image_size=64),
@@ -142,7 +139,7 @@ def test_romav2_needs_a_certainty_map(tmp_path, monkeypatch):
 
 def test_bad_image_is_recorded_and_retried_only_on_request(tmp_path, monkeypatch):
     fake = _FakeCertainty()
-    monkeypatch.setattr("hardmatch.registry.build_matcher", lambda name, **kw: fake)
+    monkeypatch.setattr("hardmatch.mining.scorers.build_method", lambda cfg, device: fake)
     cands, d = _cands(tmp_path, 4, broken=2)  # image 2 is in pairs 1 and 2
     cfg = ScorerConfig(scorer="romav2", method="romav2", stat="max", image_size=64)
     out, summ = score_candidates(cands, cfg, manifest_dir=d, cache_dir=tmp_path / "cache", progress=False)
@@ -163,13 +160,13 @@ def test_interrupted_run_resumes(tmp_path, monkeypatch):
                 raise KeyboardInterrupt
             return super().certainty(a, b)
 
-    monkeypatch.setattr("hardmatch.registry.build_matcher", lambda name, **kw: Dies())
+    monkeypatch.setattr("hardmatch.mining.scorers.build_method", lambda cfg, device: Dies())
     cands, d = _cands(tmp_path, 5)
     cfg = ScorerConfig(scorer="romav2", method="romav2", stat="max", image_size=64)
     with pytest.raises(KeyboardInterrupt):
         score_candidates(cands, cfg, manifest_dir=d, cache_dir=tmp_path / "cache", progress=False)
     fake = _FakeCertainty()
-    monkeypatch.setattr("hardmatch.registry.build_matcher", lambda name, **kw: fake)
+    monkeypatch.setattr("hardmatch.mining.scorers.build_method", lambda cfg, device: fake)
     out, summ = score_candidates(cands, cfg, manifest_dir=d, cache_dir=tmp_path / "cache", progress=False)
     assert summ.n_cached == 2 and summ.n_scored == 3 and fake.calls == 3
 
@@ -199,9 +196,13 @@ def test_cli_errors(tmp_path):
     p = run_cli("pairs", "score", str(f), "--scorer", "romav2", "--no-progress", cwd=tmp_path)
     assert p.returncode == 1 and "manifest 'm.jsonl'" in p.stderr  # named in the candidates, absent
     (tmp_path / "m.jsonl").write_text("")
-    p = run_cli("pairs", "score", str(f), "--scorer", "romav2", "--no-progress", cwd=tmp_path)
-    # without RoMa v2 installed or registered the message says what is missing; never a traceback
-    assert p.returncode in (2, 3) and "romav2" in p.stderr and "Traceback" not in p.stderr
+    # the paper's scorer without its weights (an empty torch hub): one clear WeightsError, no traceback
+    p = run_cli("pairs", "score", str(f), "--scorer", "romav2", "--no-progress", cwd=tmp_path,
+                env={"TORCH_HOME": str(tmp_path / "torch")})
+    assert p.returncode == 3, p.stderr
+    assert "romav2.0.1.pt" in p.stderr and "hardmatch weights fetch romav2" in p.stderr and "Traceback" not in p.stderr
+    p = run_cli("pairs", "score", str(f), "--scorer", "matches", "--no-progress", cwd=tmp_path)
+    assert p.returncode == 1 and "no pair could be scored (first error: c/1: " in p.stderr and "a.png: image is missing" in p.stderr
     p = run_cli("pairs", "sample", str(tmp_path / "none.jsonl"), cwd=tmp_path)
     assert p.returncode == 1 and "manifest not found" in p.stderr
 
