@@ -118,22 +118,14 @@ def read_candidates(path: str | Path) -> list[Candidate]:
     Raises:
         DatasetError: missing file, a malformed line (file and line named) or a repeated pair_id.
     """
+    from ..annotations import read_jsonl_lines
+
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise DatasetError("candidate list not found", path) from None
-    except (OSError, UnicodeDecodeError) as e:
-        raise DatasetError(f"cannot read candidate list: {e}", path) from None
+    if not path.is_file():
+        raise DatasetError("candidate list not found", path)
     out: list[Candidate] = []
     seen: dict[str, int] = {}
-    for lineno, line in enumerate(text.splitlines(), start=1):
-        if not line.strip():
-            continue
-        try:
-            obj = json.loads(line)
-        except json.JSONDecodeError as e:
-            raise DatasetError(f"not JSON: {e.msg}", path, lineno) from None
+    for lineno, obj in read_jsonl_lines(path):
         c = parse_candidate(obj, path=path, line=lineno)
         if c.pair_id in seen:
             raise DatasetError(f"pair_id {c.pair_id!r} repeats line {seen[c.pair_id]}", path, lineno)

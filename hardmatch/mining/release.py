@@ -23,7 +23,6 @@ from __future__ import annotations
 import csv
 import hashlib
 import io
-import json
 import logging
 import shutil
 import zipfile
@@ -433,10 +432,11 @@ def build_release(candidates: Sequence[Candidate], manifest_entries: Sequence[Ma
                            + (f" ({len(report.refused)} refused: {report.refused[0]})" if report.refused else ""),
                            annotations_dir)
 
-    cat_folder = {p.cand.category: pair_folder(p.cand.pair_id)[0] for p in written}
-    split_by_folder = split_categories(cat_folder.values())
+    # Everything below is keyed by category folder, as the official loader sees categories.
+    name_of = {pair_folder(p.cand.pair_id)[0]: p.cand.category for p in written}
     group_of = {pair_folder(p.cand.pair_id)[0]: p.cand.group for p in written}
-    counts = {f: sum(1 for p in written if pair_folder(p.cand.pair_id)[0] == f) for f in sorted(split_by_folder)}
+    split_by_folder = split_categories(name_of)
+    counts = {f: sum(1 for p in written if pair_folder(p.cand.pair_id)[0] == f) for f in sorted(name_of)}
     licences: dict[str, int] = {}
     for r in rows:
         licences[r["licence"] or r["licence_code"]] = licences.get(r["licence"] or r["licence_code"], 0) + 1
@@ -448,9 +448,8 @@ def build_release(candidates: Sequence[Candidate], manifest_entries: Sequence[Ma
     atomic_write_json(partial / "hardmatch_dataset.json", {
         "name": cfg.name, "version": cfg.version, "description": cfg.description,
         "toolkit": f"hardmatch {__version__}", "n_pairs": len(written), "n_categories": len(counts),
-        "categories": {f: {"name": c, "group": group_of[cat_folder[c]], "split": split_by_folder[cat_folder[c]],
-                           "pairs": counts[cat_folder[c]]}
-                       for c, f in sorted(cat_folder.items(), key=lambda kv: kv[1])},
+        "categories": {f: {"name": name_of[f], "group": group_of[f], "split": split_by_folder[f], "pairs": counts[f]}
+                       for f in counts},
         "split": {"seed": SPLIT_SEED, "val": sorted(f for f, s in split_by_folder.items() if s == "val"),
                   "test": sorted(f for f, s in split_by_folder.items() if s == "test")},
         "lr_long_side": cfg.long_side, "pixel_convention": "corner", "exif_orientation": "baked into the pixels",

@@ -137,28 +137,38 @@ def build_method(cfg: ScorerConfig, device: str):
     return build_matcher(cfg.method, device=device, overrides=cfg.method_config)
 
 
-class MatchesScorer:
-    """Statistic of the matches of a registered method (CPU, offline with ``sift``)."""
+class _MethodScorer:
+    """A scorer around one registered method, built on first use (or by :meth:`prepare`)."""
 
     def __init__(self, cfg: ScorerConfig, *, device: str = "auto") -> None:
         self.cfg = cfg
         self.device = device
-        self._matcher = None
+        self._model = None
+
+    def _check(self, model) -> None:
+        """Raise :class:`ConfigError` when ``model`` cannot serve this scorer."""
 
     def _get(self):
-        if self._matcher is None:
-            self._matcher = build_method(self.cfg, self.device)
-        return self._matcher
+        if self._model is None:
+            model = build_method(self.cfg, self.device)
+            self._check(model)
+            self._model = model
+        return self._model
 
     def prepare(self) -> None:
-        """Build the matcher now, so a missing extra or bad option stops the run before any pair."""
+        """Build the method now: missing weights, a missing extra or a bad option stop the run
+        before any pair is tried."""
         self._get()
+
+
+class MatchesScorer(_MethodScorer):
+    """Statistic of the matches of a registered method (CPU, offline with ``sift``)."""
 
     def score_pairs(self, pairs: Sequence[tuple[Path, Path]]) -> list[float]:
         """Scores of (path_A, path_B) pairs, one each."""
         out = []
+        m = self._get()
         for pa, pb in pairs:
-            m = self._get()
             if hasattr(m, "match_pair"):
                 mm = m.match_pair(pa, pb)
                 kA, kB, sc = mm.kpts_A, mm.kpts_B, mm.scores
@@ -169,32 +179,19 @@ class MatchesScorer:
         return out
 
 
-class RomaV2Scorer:
+class RomaV2Scorer(_MethodScorer):
     """The paper's scorer: max (or a quantile) of RoMa v2's certainty map.
 
     Uses the registered ``romav2`` method's adapter (``certainty(path_A, path_B) -> (H, W)``);
     an adapter that also has ``certainty_batch(list of (path_A, path_B)) -> list of maps`` is
     fed ``batch`` pairs at a time (GPU)."""
 
-    def __init__(self, cfg: ScorerConfig, *, device: str = "auto") -> None:
-        self.cfg = cfg
-        self.device = device
-        self._model = None
-
-    def _get(self):
-        if self._model is None:
-            model = build_method(self.cfg, self.device)
-            if not callable(getattr(model, "certainty", None)):
-                raise ConfigError(
-                    f"method {self.cfg.method!r} has no certainty(path_A, path_B) map; the romav2 scorer "
-                    "needs the RoMa v2 adapter (use --scorer matches for a method without one)"
-                )
-            self._model = model
-        return self._model
-
-    def prepare(self) -> None:
-        """Load the model now: missing weights stop the run before any pair is tried."""
-        self._get()
+    def _check(self, model) -> None:
+        if not callable(getattr(model, "certainty", None)):
+            raise ConfigError(
+                f"method {self.cfg.method!r} has no certainty(path_A, path_B) map; the romav2 scorer "
+                "needs the RoMa v2 adapter (use --scorer matches for a method without one)"
+            )
 
     @property
     def batch_size(self) -> int:

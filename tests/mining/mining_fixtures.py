@@ -9,7 +9,6 @@ non-permissive licence and one lacks its attribution.
 from __future__ import annotations
 
 import hashlib
-import io
 import json
 import shutil
 from dataclasses import dataclass, field

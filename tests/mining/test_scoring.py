@@ -1,7 +1,6 @@
 """Images (EXIF orientation), scorers, the scoring cache and the window."""
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import numpy as np
@@ -11,7 +10,6 @@ from PIL import Image, ImageOps
 
 from conftest import run_cli
 from hardmatch.errors import ConfigError, RunError, WeightsError
-from hardmatch.mining import scorers as SC
 from hardmatch.mining.candidates import Candidate, read_candidates, write_candidates
 from hardmatch.mining.images import lr_size, orient_points, oriented_size
 from hardmatch.mining.score import score_candidates
