@@ -220,9 +220,12 @@ def test_build_is_deterministic_and_refuses_to_overwrite(pipeline):
 
 
 def test_release_passes_check(pipeline):
-    pytest.importorskip("hardmatch.check")
+    check = pytest.importorskip("hardmatch.check")
     p = run_cli("check", str(pipeline["out"]), cwd=pipeline["root"])
     assert p.returncode == 0, p.stdout + p.stderr
+    problems = check.check_dataset(pipeline["out"])
+    # no error; the only warnings allowed are repeated points that the source GT itself holds
+    assert [str(x) for x in problems if x.code != "duplicate-point"] == []
 
 
 def test_release_is_scored_by_eval(pipeline):
