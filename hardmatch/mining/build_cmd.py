@@ -14,7 +14,7 @@ from ..atomic import atomic_write_json
 from .candidates import manifest_path_of, read_candidates
 from .licences import RELEASE_TIERS
 from .manifest_reader import read_manifest
-from .release import BuildConfig, build_release
+from .release import LAYOUTS, BuildConfig, build_release
 
 log = logging.getLogger(__name__)
 
@@ -31,6 +31,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help=f"licence tiers a release may carry, comma-separated (default {','.join(RELEASE_TIERS)}); "
                         "NC, ND and unknown licences are always refused")
     p.add_argument("--annotator", default=None, help="prefer this annotator's annotation where several finished one")
+    p.add_argument("--layout", choices=LAYOUTS, default="official-loader",
+                   help="official-loader (default): <category>/pairs/<pair>/, the depth the official hardmatch "
+                        "1.0.0 HardMatch class needs (it takes a pair's grandparent as its category); "
+                        "flat: <category>/<pair>/")
     p.add_argument("--no-zip", action="store_true", help="do not write <out>.zip")
     p.add_argument("--overwrite", action="store_true", help="replace an existing release folder")
     p.add_argument("--strict", action="store_true", help="fail (write nothing) when any pair is refused")
@@ -41,7 +45,7 @@ def run(args: argparse.Namespace) -> int:
     cfg = BuildConfig(
         name=args.name, version=args.release_version, per_category=args.per_category or None,
         allowed_licences=tuple(t.strip() for t in args.licences.split(",") if t.strip()),
-        annotator=args.annotator, make_zip=not args.no_zip,
+        annotator=args.annotator, make_zip=not args.no_zip, layout=args.layout,
     )
     cands = read_candidates(args.candidates)
     manifest = manifest_path_of(cands, args.candidates, args.manifest)

@@ -1,7 +1,7 @@
 """The release build (``hardmatch build``): manifest + candidates + triage + annotations ->
 a release folder in the official layout, its checksums and a zip.
 
-Release layout (``<out>/``)::
+Release layout (``<out>/``; ``<category>/pairs/<pair>/`` by default, see :class:`BuildConfig` ``layout``)::
 
     hardmatch_dataset.json          name, version, counts, split (read by hardmatch.dataset.open_dataset)
     README.md  ATTRIBUTION.csv  splits.csv  SHA256SUMS
@@ -28,7 +28,7 @@ import shutil
 import zipfile
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Any, Iterable, Sequence
+from typing import Any, Iterable, Literal, Sequence
 
 import numpy as np
 
@@ -45,6 +45,10 @@ from .manifest_reader import ManifestEntry
 log = logging.getLogger(__name__)
 
 SELECTED_DECISIONS = ("matchable", "dynamic")
+Layout = Literal["flat", "official-loader"]
+LAYOUTS: tuple[str, ...] = ("flat", "official-loader")
+#: The folder between category and pair in the ``official-loader`` layout.
+NEST = "pairs"
 ZIP_DATE = (1980, 1, 1, 0, 0, 0)
 
 
@@ -58,6 +62,11 @@ class BuildConfig:
         long_side: of ``A_lr``/``B_lr`` (1024 in the official release).
         make_zip: also write ``<out>.zip``.
         description: one paragraph for the README and ``hardmatch_dataset.json``.
+        layout: ``official-loader`` (default) = ``<category>/pairs/<pair>/``, the depth the
+            official ``hardmatch`` 1.0.0 ``HardMatch`` class needs: it takes the *grandparent* of
+            each pair folder as the category (and asserts 100 of them), so it sees a flat release
+            as one category. ``flat`` = ``<category>/<pair>/`` (docs/CONVENTIONS.md and the shared
+            test data); ``hardmatch.dataset`` (check, eval) reads both with the same split.
     """
 
     name: str = "hardmatch"
@@ -68,8 +77,11 @@ class BuildConfig:
     long_side: int = LR_LONG_SIDE
     make_zip: bool = True
     description: str = "Very hard image pairs from Wikimedia Commons with hand-clicked correspondences."
+    layout: Layout = "official-loader"
 
     def __post_init__(self) -> None:
+        if self.layout not in LAYOUTS:
+            raise ConfigError(f"unknown layout {self.layout!r}; expected one of {', '.join(LAYOUTS)}")
         bad = sorted(set(self.allowed_licences) - set(RELEASE_TIERS))
         if bad:
             raise ConfigError(f"unknown licence tier(s) {', '.join(bad)}; expected from {', '.join(RELEASE_TIERS)}")
@@ -267,6 +279,12 @@ def _image_record(e: ManifestEntry, file: str, sha256: str) -> dict:
     }
 
 
+def pair_rel(pair_id: str, layout: str) -> tuple[str, ...]:
+    """Folders of a pair below the release root: (category, pair) or (category, "pairs", pair)."""
+    cat, name = pair_folder(pair_id)
+    return (cat, NEST, name) if layout == "official-loader" else (cat, name)
+
+
 def write_pair(p: PlannedPair, root: Path, cfg: BuildConfig) -> list[dict]:
     """Write one pair folder; returns its two ATTRIBUTION rows. Raises DatasetError."""
     from ..annotations import export_corresp, file_sha256, write_corresp
@@ -277,8 +295,9 @@ def write_pair(p: PlannedPair, root: Path, cfg: BuildConfig) -> list[dict]:
         if info.sha256 and info.sha256 != file_sha256(e.path):
             raise DatasetError(f"annotation of image {side} was made on another file (sha256 differs)", e.path)
     ann = _points_in_release(p.ann, img_A, img_B, p.cand.pair_id)
-    cat, name = pair_folder(p.cand.pair_id)
-    d = root / cat / name
+    rel = pair_rel(p.cand.pair_id, cfg.layout)
+    key = "/".join(rel)
+    d = root.joinpath(*rel)
     d.mkdir(parents=True, exist_ok=True)
     for fname, data in (("A.jpg", img_A.original), ("B.jpg", img_B.original),
                         ("A_lr.jpg", img_A.reduced), ("B_lr.jpg", img_B.reduced)):
@@ -289,17 +308,17 @@ def write_pair(p: PlannedPair, root: Path, cfg: BuildConfig) -> list[dict]:
     rec_A = _image_record(p.entry_A, "A.jpg", hashlib.sha256(img_A.original).hexdigest())
     rec_B = _image_record(p.entry_B, "B.jpg", hashlib.sha256(img_B.original).hexdigest())
     atomic_write_json(d / "attribution.json", {
-        "pair": f"{cat}/{name}", "category": p.cand.category, "labels": list(p.labels),
+        "pair": key, "category": p.cand.category, "labels": list(p.labels),
         "annotator": p.ann.annotator, "n_points": ann.n, "A": rec_A, "B": rec_B,
     })
     atomic_write_text(d / "LICENSE.txt", (
-        f"Pair {cat}/{name} of {cfg.name} {cfg.version}.\n\n"
+        f"Pair {key} of {cfg.name} {cfg.version}.\n\n"
         f"A.jpg and A_lr.jpg: {rec_A['attribution']}\n"
         f"B.jpg and B_lr.jpg: {rec_B['attribution']}\n\n"
         "The reduced copies are scaled (and, where the original carries an EXIF rotation, rotated) "
         "versions of the originals. The correspondences (corresp*.txt) are hand-clicked annotations.\n"
     ))
-    return [{"pair": f"{cat}/{name}", "side": s, **{k: v for k, v in r.items() if k != "attribution"},
+    return [{"pair": key, "side": s, **{k: v for k, v in r.items() if k != "attribution"},
              "attribution": r["attribution"]} for s, r in (("A", rec_A), ("B", rec_B))]
 
 
@@ -353,7 +372,8 @@ def _readme(cfg: BuildConfig, written: list[PlannedPair], split: dict[str, str],
         f"# {cfg.name} {cfg.version}", "", cfg.description, "",
         f"{len(written)} image pairs in {n_cat} categories, built by the HardMatch toolkit {__version__}.", "",
         "## Layout", "",
-        "`<category>/<pair>/` holds `A.jpg`, `B.jpg` (the Wikimedia Commons originals, EXIF orientation",
+        f"`{'<category>/pairs/<pair>/' if cfg.layout == 'official-loader' else '<category>/<pair>/'}` holds "
+        "`A.jpg`, `B.jpg` (the Wikimedia Commons originals, EXIF orientation",
         f"baked into the pixels), `A_lr.jpg`, `B_lr.jpg` (long side at most {cfg.long_side} px, bicubic; a copy",
         "when the original is smaller), `corresp.txt` and `corresp_lr.txt` (hand-clicked correspondences,",
         "one row `xA yA xB yB` in pixels of the matching images; origin at the top-left corner of the",
@@ -417,7 +437,7 @@ def build_release(candidates: Sequence[Candidate], manifest_entries: Sequence[Ma
             rows.extend(write_pair(p, partial, cfg))
         except HardMatchError as e:
             report.refused.append(Refusal(p.cand.pair_id, str(e)))
-            shutil.rmtree(partial.joinpath(*pair_folder(p.cand.pair_id)), ignore_errors=True)
+            shutil.rmtree(partial.joinpath(*pair_rel(p.cand.pair_id, cfg.layout)), ignore_errors=True)
             continue
         written.append(p)
         per_cat[p.cand.category] = per_cat.get(p.cand.category, 0) + 1
@@ -432,7 +452,7 @@ def build_release(candidates: Sequence[Candidate], manifest_entries: Sequence[Ma
                            + (f" ({len(report.refused)} refused: {report.refused[0]})" if report.refused else ""),
                            annotations_dir)
 
-    # Everything below is keyed by category folder, as the official loader sees categories.
+    # Everything below is keyed by category folder (the split unit of both loaders).
     name_of = {pair_folder(p.cand.pair_id)[0]: p.cand.category for p in written}
     group_of = {pair_folder(p.cand.pair_id)[0]: p.cand.group for p in written}
     split_by_folder = split_categories(name_of)
@@ -453,7 +473,7 @@ def build_release(candidates: Sequence[Candidate], manifest_entries: Sequence[Ma
         "split": {"seed": SPLIT_SEED, "val": sorted(f for f, s in split_by_folder.items() if s == "val"),
                   "test": sorted(f for f, s in split_by_folder.items() if s == "test")},
         "lr_long_side": cfg.long_side, "pixel_convention": "corner", "exif_orientation": "baked into the pixels",
-        "min_points": MIN_GT_POINTS,
+        "min_points": MIN_GT_POINTS, "layout": cfg.layout,
     })
     atomic_write_text(partial / "README.md", _readme(cfg, written, split_by_folder, licences))
     atomic_write_text(partial / "SHA256SUMS", sha256sums(partial))

@@ -131,3 +131,17 @@ def test_non_permissive_images_refused_by_name(tmp_path):
     _annotate(ann, cands[0])
     with pytest.raises(DatasetError, match=r"image A 'File:0.jpg' is refused: non-commercial licence: CC BY-NC-ND 3.0"):
         build_release(cands, entries, ann, tmp_path / "rel", BuildConfig(make_zip=False))
+
+
+def test_layouts(tmp_path):
+    entries, cands = _world(tmp_path, 1)
+    ann = tmp_path / "ann"
+    _annotate(ann, cands[0])
+    cat, name = cands[0].pair_id.split("/")
+    build_release(cands, entries, ann, tmp_path / "nested", BuildConfig(make_zip=False))
+    assert (tmp_path / "nested" / cat / "pairs" / name / "corresp_lr.txt").is_file()
+    build_release(cands, entries, ann, tmp_path / "flat", BuildConfig(make_zip=False, layout="flat"))
+    assert (tmp_path / "flat" / cat / name / "corresp_lr.txt").is_file()
+    assert json.loads((tmp_path / "flat" / "hardmatch_dataset.json").read_text())["layout"] == "flat"
+    with pytest.raises(ConfigError, match="unknown layout"):
+        BuildConfig(layout="deep")
