@@ -113,10 +113,12 @@ def resize_bicubic(im, size: tuple[int, int]):
     return im if im.size == tuple(size) else im.resize(tuple(size), Image.Resampling.BICUBIC)
 
 
-def jpeg_bytes(im, quality: int = JPEG_QUALITY) -> bytes:
-    """RGB JPEG bytes, no EXIF, fixed settings (the same pixels give the same bytes)."""
+def jpeg_bytes(im, quality: int = JPEG_QUALITY, *, icc_profile: bytes | None = None) -> bytes:
+    """RGB JPEG bytes, no EXIF, fixed settings (the same pixels give the same bytes); an ICC
+    profile is embedded when given."""
     buf = io.BytesIO()
-    im.save(buf, format="JPEG", quality=quality, subsampling=0, optimize=False)
+    extra = {"icc_profile": icc_profile} if icc_profile else {}
+    im.save(buf, format="JPEG", quality=quality, subsampling=0, optimize=False, **extra)
     return buf.getvalue()
 
 

@@ -236,9 +236,11 @@ def prepare_image(path: Path, long_side: int) -> _Image:
     im, stored, o = load_oriented_rgb(path)
     with Image.open(path) as raw:
         keep_bytes = raw.format == "JPEG" and raw.mode == "RGB" and o == 1
-    original = path.read_bytes() if keep_bytes else jpeg_bytes(im)
+        # keep an RGB colour space when re-encoding (a CMYK/grey profile does not fit RGB pixels)
+        icc = raw.info.get("icc_profile") if raw.mode == "RGB" else None
+    original = path.read_bytes() if keep_bytes else jpeg_bytes(im, icc_profile=icc)
     size_lr = lr_size(im.size, long_side)
-    reduced = original if size_lr == im.size else jpeg_bytes(resize_bicubic(im, size_lr))
+    reduced = original if size_lr == im.size else jpeg_bytes(resize_bicubic(im, size_lr), icc_profile=icc)
     return _Image(original, reduced, im.size, size_lr, stored, o)
 
 
@@ -361,7 +363,8 @@ def write_zip(root: Path, dst: Path) -> Path:
     return atomic_write_bytes(dst, buf.getvalue())
 
 
-def _readme(cfg: BuildConfig, written: list[PlannedPair], split: dict[str, str], licences: dict[str, int]) -> str:
+def _readme(cfg: BuildConfig, written: list[PlannedPair], split: dict[str, str], licences: dict[str, int],
+            folder: str) -> str:
     groups: dict[str, int] = {}
     for p in written:
         for lab in p.labels:
@@ -385,8 +388,8 @@ def _readme(cfg: BuildConfig, written: list[PlannedPair], split: dict[str, str],
         "## Split", "",
         f"Category-level, as the official loader: categories sorted, shuffled with `random.Random({SPLIT_SEED})`;",
         f"val = {', '.join(val) or '(none)'}; every other category is test. See `splits.csv`.", "",
-        "## Evaluate", "", "```", f"hardmatch check {cfg.name}-{cfg.version}",
-        f"hardmatch eval --data {cfg.name}-{cfg.version} --method sift", "```", "",
+        "## Evaluate", "", "```", f"hardmatch check {folder}", f"hardmatch eval --data {folder} --method sift",
+        "```", "",
         "## Licences and attribution", "",
         "Every image keeps its own licence; `ATTRIBUTION.csv` lists author, licence and source page of",
         "each image, and each pair folder carries its own `LICENSE.txt`. Licences in this release:", "",
@@ -475,7 +478,7 @@ def build_release(candidates: Sequence[Candidate], manifest_entries: Sequence[Ma
         "lr_long_side": cfg.long_side, "pixel_convention": "corner", "exif_orientation": "baked into the pixels",
         "min_points": MIN_GT_POINTS, "layout": cfg.layout,
     })
-    atomic_write_text(partial / "README.md", _readme(cfg, written, split_by_folder, licences))
+    atomic_write_text(partial / "README.md", _readme(cfg, written, split_by_folder, licences, out.name))
     atomic_write_text(partial / "SHA256SUMS", sha256sums(partial))
 
     if out.exists():

@@ -145,3 +145,20 @@ def test_layouts(tmp_path):
     assert json.loads((tmp_path / "flat" / "hardmatch_dataset.json").read_text())["layout"] == "flat"
     with pytest.raises(ConfigError, match="unknown layout"):
         BuildConfig(layout="deep")
+
+
+def test_reencoded_images_keep_an_rgb_colour_profile(tmp_path):
+    from PIL import ImageCms
+
+    from hardmatch.mining.release import prepare_image
+
+    icc = ImageCms.ImageCmsProfile(ImageCms.createProfile("sRGB")).tobytes()
+    big = Image.new("RGB", (1500, 1000), (10, 200, 30))
+    big.save(tmp_path / "a.png", icc_profile=icc)  # a PNG is re-encoded as JPEG
+    img = prepare_image(tmp_path / "a.png", 1024)
+    for data in (img.original, img.reduced):
+        import io
+
+        with Image.open(io.BytesIO(data)) as im:
+            assert im.format == "JPEG" and im.info.get("icc_profile") == icc
+    assert img.size == (1500, 1000) and img.size_lr == (1024, 683)
