@@ -3,13 +3,16 @@ reads and writes them.
 
 One JSON object per line: ``pair_id`` (``<category-slug>/<sha1A[:10]>_<sha1B[:10]>``),
 ``category``, ``group``, ``A`` and ``B`` (``{"title", "pageid", "sha1", "local_path"}``,
-``local_path`` relative to the manifest folder) and ``manifest`` (the manifest path as given).
+``local_path`` relative to the manifest folder) and ``manifest`` (the manifest's path, relative to
+the folder of the candidates file, or absolute; in memory :attr:`Candidate.manifest` is absolute
+and :func:`write_candidates` writes it relative to the file it writes).
 ``pairs score`` adds ``score`` (float, or null when the pair failed, then with ``error``) and
 ``scorer``; ``pairs filter`` keeps those inside the window.
 """
 from __future__ import annotations
 
 import json
+import os
 import re
 import unicodedata
 from dataclasses import dataclass, field, replace
@@ -107,9 +110,21 @@ def parse_candidate(obj: Any, *, path: Path, line: int) -> Candidate:
         raise DatasetError(f"field 'score' must be a number or null, got {score!r}", path, line)
     return Candidate(
         pair_id=obj["pair_id"], category=obj["category"], group=obj["group"], A=obj["A"], B=obj["B"],
-        manifest=obj["manifest"], score=None if score is None else float(score), scorer=obj.get("scorer"),
-        error=obj.get("error"), extra={k: v for k, v in obj.items() if k not in _KNOWN},
+        manifest=_resolve_manifest(obj["manifest"], path), score=None if score is None else float(score),
+        scorer=obj.get("scorer"), error=obj.get("error"), extra={k: v for k, v in obj.items() if k not in _KNOWN},
     )
+
+
+def _resolve_manifest(m: str, path: Path) -> str:
+    """Absolute path of a ``manifest`` field read from the candidates file ``path``: relative to
+    its folder; an older cwd-relative name is accepted where only that one exists."""
+    mp = Path(m)
+    if mp.is_absolute():
+        return os.path.normpath(mp)
+    beside = Path(os.path.abspath(path.parent / mp))
+    if not beside.exists() and mp.exists():
+        return os.path.abspath(mp)
+    return str(beside)
 
 
 def read_candidates(path: str | Path) -> list[Candidate]:
@@ -136,14 +151,18 @@ def read_candidates(path: str | Path) -> list[Candidate]:
 
 def write_candidates(path: str | Path, candidates: Iterable[Candidate]) -> Path:
     """Write ``candidates.jsonl`` atomically, one object a line, in the given order."""
-    lines = [json.dumps(c.to_json(), ensure_ascii=False, allow_nan=False) for c in candidates]
+    folder = os.path.abspath(Path(path).parent)
+    lines = []
+    for c in candidates:
+        d = c.to_json()
+        d["manifest"] = Path(os.path.relpath(os.path.abspath(c.manifest), folder)).as_posix()
+        lines.append(json.dumps(d, ensure_ascii=False, allow_nan=False))
     return atomic_write_text(path, "".join(line + "\n" for line in lines))
 
 
 def manifest_path_of(candidates: list[Candidate], path: Path, override: str | Path | None = None) -> Path:
     """The manifest that ``local_path`` of ``candidates`` (read from ``path``) is relative to:
-    ``override`` if given, else their (single) ``manifest`` field; a relative one is looked up
-    from the current folder, then from the folder of ``path``.
+    ``override`` if given, else their (single) ``manifest``.
 
     Raises:
         DatasetError: several manifests, or the manifest cannot be found.
@@ -159,7 +178,6 @@ def manifest_path_of(candidates: list[Candidate], path: Path, override: str | Pa
             f"candidates come from {len(manifests)} manifests ({', '.join(manifests[:3])}); pass --manifest", path
         )
     m = Path(manifests[0])
-    for cand in ([m] if m.is_absolute() else [m, path.parent / m]):
-        if cand.is_file():
-            return cand
-    raise DatasetError(f"the manifest {manifests[0]!r} named by the candidates is not found; pass --manifest", path)
+    if not m.is_file():
+        raise DatasetError(f"the manifest {manifests[0]!r} named by the candidates is not found; pass --manifest", path)
+    return m

@@ -87,7 +87,7 @@ def run_sample(args: argparse.Namespace) -> int:
     cfg = SampleConfig(per_category=args.per_category, seed=args.seed,
                        near_duplicate_bits=None if args.no_phash else args.near_duplicate_bits)
     entries, problems = read_manifest(args.manifest)
-    cands, skipped = sample_pairs(entries, cfg, manifest=str(args.manifest), progress=not args.no_progress)
+    cands, skipped = sample_pairs(entries, cfg, manifest=str(args.manifest.resolve()), progress=not args.no_progress)
     if not cands:
         raise DatasetError("no category has two usable images to pair", args.manifest)
     out = args.out or args.manifest.parent / "candidates.jsonl"

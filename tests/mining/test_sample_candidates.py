@@ -84,8 +84,10 @@ def test_pair_id_and_candidate_roundtrip(tmp_path):
     pid = make_pair_id("Eiffel Tower", "ABCDEF0123456789", "0123456789abcdef")
     assert pid == "Eiffel_Tower/abcdef0123_0123456789"
     ref = {"title": "File:a", "pageid": 1, "sha1": "ab" * 20, "local_path": "a.jpg"}
-    c = Candidate(pid, "Eiffel Tower", "viewpoint", ref, ref, "m.jsonl").with_score(0.5, "romav2:romav2:max")
-    f = write_candidates(tmp_path / "c.jsonl", [c])
+    c = Candidate(pid, "Eiffel Tower", "viewpoint", ref, ref, str(tmp_path / "data" / "m.jsonl"))
+    c = c.with_score(0.5, "romav2:romav2:max")
+    f = write_candidates(tmp_path / "out" / "c.jsonl", [c])
+    assert json.loads(f.read_text())["manifest"] == "../data/m.jsonl"  # relative to the file's folder
     assert read_candidates(f) == [c]
 
 
@@ -120,12 +122,22 @@ def test_candidate_repeated_pair(tmp_path):
 def test_manifest_lookup_from_candidates(tmp_path, monkeypatch):
     m = _manifest(tmp_path, {"X": 2})
     entries, _ = read_manifest(m)
-    cands, _ = sample_pairs(entries, SampleConfig(per_category=1), manifest="manifest.jsonl")
-    f = write_candidates(tmp_path / "c.jsonl", cands)
-    monkeypatch.chdir(tmp_path.parent)  # relative name found beside the candidate list
-    assert manifest_path_of(cands, f) == tmp_path / "manifest.jsonl"
+    cands, _ = sample_pairs(entries, SampleConfig(per_category=1), manifest=str(m))
+    f = write_candidates(tmp_path / "runs" / "c.jsonl", cands)
+    monkeypatch.chdir(tmp_path / "img")  # the current folder does not matter
+    back = read_candidates(f)
+    assert manifest_path_of(back, f) == m
+    # an older file that names the manifest relative to the current folder still works
+    old = tmp_path / "runs" / "old.jsonl"
+    monkeypatch.chdir(tmp_path)
+    rec = json.loads(f.read_text().splitlines()[0])
+    rec["manifest"] = "manifest.jsonl"  # cwd-relative; not beside runs/
+    old.write_text(json.dumps(rec) + "\n")
+    assert manifest_path_of(read_candidates(old), old) == m
+    rec["manifest"] = "gone.jsonl"
+    old.write_text(json.dumps(rec) + "\n")
     with pytest.raises(DatasetError, match="pass --manifest"):
-        manifest_path_of([c.__class__(**{**c.__dict__, "manifest": "gone.jsonl"}) for c in cands], f)
+        manifest_path_of(read_candidates(old), old)
 
 
 def test_sampling_reproducible_and_independent_per_category(tmp_path):

@@ -183,7 +183,7 @@ def test_window_counts():
 
 def test_cli_errors(tmp_path):
     ref = {"title": "t", "pageid": 1, "sha1": "a" * 40, "local_path": "a.png"}
-    f = write_candidates(tmp_path / "c.jsonl", [Candidate("c/1", "c", "g", ref, ref, "m.jsonl")])
+    f = write_candidates(tmp_path / "c.jsonl", [Candidate("c/1", "c", "g", ref, ref, str(tmp_path / "m.jsonl"))])
     p = run_cli("pairs", "filter", str(f), cwd=tmp_path)
     assert p.returncode == 1 and "no candidate has a score" in p.stderr and "c.jsonl" in p.stderr
     write_candidates(f, [c.with_score(3.0, "matches:sift:inlier_ratio") for c in read_candidates(f)])
@@ -192,7 +192,7 @@ def test_cli_errors(tmp_path):
     p = run_cli("pairs", "score", str(f), "--scorer", "matches", "--stat", "max", cwd=tmp_path)
     assert p.returncode == 2 and "has no statistic 'max'" in p.stderr
     p = run_cli("pairs", "score", str(f), "--scorer", "romav2", "--no-progress", cwd=tmp_path)
-    assert p.returncode == 1 and "manifest 'm.jsonl'" in p.stderr  # named in the candidates, absent
+    assert p.returncode == 1 and "m.jsonl' named by the candidates is not found" in p.stderr
     (tmp_path / "m.jsonl").write_text("")
     # the paper's scorer without its weights (an empty torch hub): one clear WeightsError, no traceback
     p = run_cli("pairs", "score", str(f), "--scorer", "romav2", "--no-progress", cwd=tmp_path,
