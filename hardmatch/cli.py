@@ -56,14 +56,14 @@ def _setup_logging(verbose: int, quiet: bool) -> None:
 def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     parser = build_parser()
-    # Parse the command name first, then let its module add its own arguments. Help flags wait
-    # for the second parse, so `hardmatch COMMAND --help` lists the command's own options.
-    help_flags = ("-h", "--help")
-    pre, _ = parser.parse_known_args([a for a in argv if a not in help_flags])
+    # Parse the command name first, then let its module add its own arguments. (-h/--help is
+    # held back from this first pass, else the sub-command's help would lack its arguments.)
+    pre, _ = parser.parse_known_args([a for a in argv if a not in ("-h", "--help")])
+    if pre.command is None and any(a in ("-h", "--help") for a in argv):
+        parser.parse_args(argv)  # prints the help and exits 0
     if pre.command is None:
-        wants_help = any(a in help_flags for a in argv)
-        parser.print_help(sys.stdout if wants_help else sys.stderr)
-        return 0 if wants_help else 2
+        parser.print_help(sys.stderr)
+        return 2
     module_name = COMMANDS[pre.command][0]
     try:
         module = importlib.import_module(module_name)

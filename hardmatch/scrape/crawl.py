@@ -26,9 +26,10 @@ from dataclasses import dataclass
 from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any, Callable
+from urllib.parse import urlsplit
 
 from ..atomic import atomic_write_json, atomic_write_text
-from .client import CommonsClient, UserAgentRejected
+from .client import ApiError, CommonsClient, UserAgentRejected
 from .config import RASTER_MIMES, RootCategory, ScrapeConfig
 from .download import BadImage, Downloader, Transient, clean_partial, local_relpath, safe_join
 from .extmeta import EXTMETADATA_KEYS
@@ -40,6 +41,7 @@ log = logging.getLogger(__name__)
 
 IMAGEINFO_BATCH = 50  # the titles/pageids limit of anonymous clients, and TRANSFORM_LIMIT
 IIPROP = "timestamp|user|url|size|sha1|mime|mediatype|extmetadata"
+MEDIA_HOSTS = frozenset({"upload.wikimedia.org", "thumb.wikimedia.org"})
 
 
 @dataclass(frozen=True)
@@ -100,9 +102,13 @@ class Scraper:
         self.fmt = manifest_format
         self.downloader = downloader or Downloader(client.user_agent, max_bytes=cfg.max_bytes,
                                                    max_pixels=cfg.max_pixels, max_mbps=cfg.max_mbps,
-                                                   config=client.config, sleep=client.sleep)
+                                                   config=client.config, sleep=client.sleep,
+                                                   breaker=client.breaker)
         self.progress = progress or (lambda msg: log.info("%s", msg))
         self.state = State(self.out / "state.sqlite")
+        #: where images may come from: Wikimedia's media hosts, or the API's own host (a mirror,
+        #: a test server); a thumburl elsewhere is rejected, never fetched.
+        self.media_hosts = frozenset(MEDIA_HOSTS | {urlsplit(client.api_url).hostname or ""})
 
     def close(self) -> None:
         self.state.close()
@@ -112,7 +118,8 @@ class Scraper:
     def run(self) -> ScrapeResult:
         started = datetime.now(timezone.utc).isoformat(timespec="seconds")
         t0 = time.monotonic()
-        resumed = self.state.check_fingerprint(self.cfg.fingerprint())
+        resumed = self.state.check_fingerprints(self.cfg.fingerprint(),
+                                                {c.title: c.fingerprint() for c in self.cfg.categories})
         removed = clean_partial(self.out / "images")
         if resumed:
             self.progress(f"resuming the scrape in {self.out} ({removed} partial downloads removed)")
@@ -133,11 +140,15 @@ class Scraper:
             cat = st.next_category(root.title)
             if cat is None:
                 break
-            if cat["status"] == "subcats":
-                self._list_subcats(root, cat)
-            else:
-                if not self._list_files(root, cat):
+            try:
+                if cat["status"] == "subcats":
+                    self._list_subcats(root, cat)
+                elif not self._list_files(root, cat):
                     break  # budget reached
+            except ApiError as e:  # a bad category is recorded and skipped, not the end of the run
+                log.warning("%s: %s; skipped", cat["title"], e)
+                with st.tx() as db:
+                    db.execute("UPDATE categories SET status='failed', reason=? WHERE id=?", (str(e), cat["id"]))
         self._process_metadata(root)  # the last, partial batch
 
     def _list_subcats(self, root: RootCategory, cat: Any) -> None:
@@ -161,10 +172,9 @@ class Scraper:
                               f"excluded by pattern {pattern!r}" if pattern else "")
                     st.add_category(db, root.title, title, cat["depth"] + 1, cat["title"],
                                     "excluded" if reason else "subcats", reason)
-                db.execute("UPDATE categories SET sub_resume=? WHERE id=?",
-                           (json.dumps(batch.resume) if batch.resume else None, cat["id"]))
-        with st.tx() as db:
-            db.execute("UPDATE categories SET status='files' WHERE id=?", (cat["id"],))
+                db.execute("UPDATE categories SET sub_resume=?, status=? WHERE id=?",
+                           (json.dumps(batch.resume) if batch.resume else None,
+                            "subcats" if batch.resume else "files", cat["id"]))
 
     def _list_files(self, root: RootCategory, cat: Any) -> bool:
         """List the files of ``cat`` batch by batch, processing metadata after each; False when
@@ -218,6 +228,10 @@ class Scraper:
                         st.set_file(db, r["pageid"], "rejected", reason)
                         continue
                     ii = page["imageinfo"][0]
+                    host = urlsplit(str(ii.get("thumburl", ""))).hostname or ""
+                    if host not in self.media_hosts or not str(ii["thumburl"]).startswith(("https://", "http://")):
+                        st.set_file(db, r["pageid"], "rejected", f"thumbnail host {host!r} is not allowed")
+                        continue
                     decision = decide(ii.get("extmetadata") or {}, allowed)
                     if not decision.accepted:
                         st.set_file(db, r["pageid"], "rejected", decision.reason, sha1=ii["sha1"])
@@ -229,7 +243,12 @@ class Scraper:
                     if kept >= root.budget:
                         st.set_file(db, r["pageid"], "over_budget", f"budget of {root.budget} files reached")
                         continue
-                    rec = build_record(page, category=root.title, group=root.group, decision=decision)
+                    try:
+                        rec = build_record(page, category=root.title, group=root.group, decision=decision)
+                    except (KeyError, TypeError, ValueError, IndexError) as e:  # one odd page, not the run
+                        log.warning("%s: malformed imageinfo (%r); rejected", r["title"], e)
+                        st.set_file(db, r["pageid"], "rejected", f"malformed imageinfo: {e!r}")
+                        continue
                     rec["local_path"] = local_relpath(root.title, rec["pageid"], rec["title"], rec["thumb_url"])
                     st.set_file(db, r["pageid"], "kept", sha1=ii["sha1"], record=rec)
                     kept += 1
@@ -256,13 +275,17 @@ class Scraper:
         rows = st.files_with_status(root.title, "kept") + st.files_with_status(root.title, "failed")
         if not rows:
             return
+        from tqdm import tqdm
+
         self.progress(f"{root.title}: downloading {len(rows)} images")
-        with ThreadPoolExecutor(max_workers=self.cfg.download_workers) as pool:
+        bar = tqdm(total=len(rows), desc=root.title[:30], unit="img", disable=None, leave=False)
+        with bar, ThreadPoolExecutor(max_workers=self.cfg.download_workers) as pool:
             futs = {pool.submit(self._download_one, json.loads(r["record"])): r for r in rows}
             try:
                 for fut in as_completed(futs):
                     row = futs[fut]
                     rec = json.loads(row["record"])
+                    bar.update(1)
                     try:
                         got = fut.result()
                     except BadImage as e:
@@ -285,8 +308,10 @@ class Scraper:
     def _finish(self, started: str, seconds: float, resumed: bool) -> ScrapeResult:
         st = self.state
         order = {c.title: i for i, c in enumerate(self.cfg.categories)}
-        rows = st.all_files()
-        rows.sort(key=lambda r: (order.get(r["root"], len(order)), r["seq"]))
+        # Only the configured categories (a category dropped from the list leaves the outputs;
+        # its files stay in the state and keep their page ids).
+        rows = [r for r in st.all_files() if r["root"] in order]
+        rows.sort(key=lambda r: (order[r["root"]], r["seq"]))
         kept = [json.loads(r["record"]) for r in rows if r["status"] == "downloaded"]
         manifest = write_manifest(kept, self.out, self.fmt)
         attribution = write_attribution(kept, self.out / "ATTRIBUTION.csv")
@@ -295,18 +320,48 @@ class Scraper:
         atomic_write_text(self.out / "rejected.jsonl",
                           "".join(json.dumps(x, ensure_ascii=False) + "\n" for x in rejected))
         atomic_write_text(self.out / "categories.jsonl",
-                          "".join(json.dumps(c, ensure_ascii=False) + "\n" for c in st.categories()))
+                          "".join(json.dumps(c, ensure_ascii=False) + "\n" for c in st.categories() if c["root"] in order))
         counts = st.status_counts()
+        failed_cats = [c for c in st.categories() if c["status"] == "failed" and c["root"] in order]
+        listed = {r["root"] for r in rows}
+        empty = [c.title for c in self.cfg.categories if c.title not in listed]
+        for t in empty:
+            log.warning("category %r listed no files: misspelt, renamed or empty? "
+                        "See https://commons.wikimedia.org/wiki/Category:%s", t, t.replace(" ", "_"))
         atomic_write_json(self.out / "run.json", {
             "started": started, "finished": datetime.now(timezone.utc).isoformat(timespec="seconds"),
             "seconds": round(seconds, 3), "resumed": resumed, "api": self.client.api_url,
             "user_agent": self.client.user_agent, "config_fingerprint": self.cfg.fingerprint(),
             "thumb_width": self.cfg.thumb_width, "allowed_tiers": list(self.cfg.allowed_tiers),
-            "counts": counts, "api_requests_this_run": self.client.stats["requests"],
+            "counts": counts, "empty_categories": empty,
+            "failed_categories": [{"title": c["title"], "reason": c["reason"]} for c in failed_cats], "api_requests_this_run": self.client.stats["requests"],
             "modifications": f"thumbnails at {self.cfg.thumb_width} px wide made by Wikimedia "
                              "(originals where smaller); no other changes",
         })
         return ScrapeResult(self.out, manifest, attribution, counts, resumed, self.client.stats["requests"])
+
+
+def check_categories(client: CommonsClient, roots: tuple[RootCategory, ...]) -> list[dict]:
+    """Look every root category up (``prop=categoryinfo``, 50 titles a request) before a long
+    scrape. One dict per root, in order: ``title``, ``group``, ``files``, ``subcats``, ``hidden``,
+    ``page`` (the category page exists; members can exist without it) and ``ok`` (it lists files
+    or subcategories)."""
+    found: dict[str, dict] = {}
+    for i in range(0, len(roots), IMAGEINFO_BATCH):
+        chunk = roots[i:i + IMAGEINFO_BATCH]
+        params = {"titles": "|".join(r.api_title for r in chunk), "prop": "categoryinfo"}
+        for batch in client.query(params):
+            for page in batch.pages:
+                found[page.get("title", "")] = page
+    out = []
+    for r in roots:
+        page = found.get(r.api_title, {})
+        info = page.get("categoryinfo") or {}
+        files, subcats = int(info.get("files", 0)), int(info.get("subcats", 0))
+        out.append({"title": r.title, "group": r.group, "files": files, "subcats": subcats,
+                    "hidden": bool(info.get("hidden")), "page": bool(page) and not page.get("missing"),
+                    "ok": files + subcats > 0})
+    return out
 
 
 def run_scrape(cfg: ScrapeConfig, client: CommonsClient, out_dir: str | Path, **kw: Any) -> ScrapeResult:

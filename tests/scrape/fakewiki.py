@@ -69,6 +69,7 @@ class FFile:
     ext: dict = field(default_factory=dict)
     seed: int | None = None          # image content; equal seeds give equal bytes (and sha1)
     bomb_thumb: bool = False         # serve a thumbnail whose header claims 30000 x 30000 px
+    thumb_override: str | None = None  # a thumburl elsewhere (a broken or hostile API answer)
 
     @property
     def name(self) -> str:           # DB key of the file name
@@ -90,7 +91,7 @@ def sortkey(title: str) -> str:
 
 # ---- deterministic images ------------------------------------------------------------------
 
-@lru_cache(maxsize=512)
+@lru_cache(maxsize=8192)
 def render(seed: int, w: int, h: int, fmt: str) -> bytes:
     """A smooth random image of w x h px (so that it compresses like a photo)."""
     from PIL import Image
@@ -198,7 +199,7 @@ class World:
     # -- faults ------------------------------------------------------------------------------
     def add_fault(self, action: str, *, kind: str = "api", times: int = 1, retry_after: str | None = None,
                   delay: float = 0.0, when: Callable[[dict, str], bool] | None = None) -> dict:
-        """``action``: maxlag | 429 | 503 | dberror | truncated | slow | reset. The first ``times``
+        """``action``: maxlag | 429 | 503 | dberror | error:<code> | truncated | short | slow | reset. The first ``times``
         requests of ``kind`` (api | media) for which ``when(params, path)`` holds get it."""
         rule = {"action": action, "kind": kind, "left": times, "retry_after": retry_after,
                 "delay": delay, "when": when, "hits": 0}
@@ -216,7 +217,7 @@ class FakeCommons:
         self.inflight = {"api": 0, "media": 0}
         self.peak = {"api": 0, "media": 0}
         handler = type("Handler", (_Handler,), {"fake": self})
-        self.httpd = ThreadingHTTPServer(("127.0.0.1", 0), handler)
+        self.httpd = _Server(("127.0.0.1", 0), handler)
         self.httpd.daemon_threads = True
         self.port = self.httpd.server_address[1]
         self.base = f"http://127.0.0.1:{self.port}"
@@ -268,6 +269,15 @@ class FakeCommons:
         name = quote(f.name, safe="")
         suffix = ".png" if f.mime == "image/svg+xml" else (".jpg" if f.mime == "image/tiff" else "")
         return f"{self.base}/wikipedia/commons/thumb/{md5[0]}/{md5[:2]}/{name}/{step}px-{name}{suffix}"
+
+
+class _Server(ThreadingHTTPServer):
+    def handle_error(self, request: Any, client_address: Any) -> None:
+        import sys
+
+        if isinstance(sys.exc_info()[1], ConnectionError):  # a client killed mid-request
+            return
+        super().handle_error(request, client_address)
 
 
 class _Handler(BaseHTTPRequestHandler):
@@ -365,10 +375,24 @@ class _Handler(BaseHTTPRequestHandler):
         if a == "dberror":
             self._error("internal_api_error_DBQueryError", "[abc] Caught exception of type Wikimedia\\Rdbms\\DBQueryError")
             return "dberror"
+        if a.startswith("error:"):  # any API error code, e.g. "error:invalidcategory"
+            self._error(a[len("error:"):], f"Injected API error {a[len('error:'):]}.")
+            return a
         if a == "truncated":
             body = b'{"batchcomplete": true, "query": {"pages": [{"pageid": 1, "ti'
             self._send(200, body, "application/json; charset=utf-8")
             return "truncated"
+        if a == "short":  # media: promise more bytes than are sent, then hang up
+            body = b"\xff\xd8\xff\xe0" + b"\0" * 500
+            self.send_response(200)
+            self.send_header("Content-Type", "image/jpeg")
+            self.send_header("Content-Length", str(len(body) + 10_000))
+            self.end_headers()
+            self.wfile.write(body)
+            self.wfile.flush()
+            self.close_connection = True
+            self.connection.shutdown(socket.SHUT_RDWR)
+            return "short"
         if a == "slow":
             time.sleep(rule["delay"])
             return None  # then answer normally (the client has usually given up by then)
@@ -543,7 +567,7 @@ class _Handler(BaseHTTPRequestHandler):
                     if t != v:
                         normalized.append({"fromencoded": False, "from": v, "to": t})
                     o = w.files.get(t) or w.categories.get(t)
-                    objs.append(o if o is not None else {"ns": 6, "title": t, "missing": True})
+                    objs.append(o if o is not None else {"ns": 14 if t.startswith("Category:") else 6, "title": t, "missing": True})
             if normalized:
                 query["normalized"] = normalized
         else:
@@ -619,10 +643,10 @@ class _Handler(BaseHTTPRequestHandler):
                         ii.update(thumburl=fake.file_url(f), thumbwidth=f.width, thumbheight=f.height)
                     else:
                         step = next((s for s in THUMB_STEPS if s >= width), THUMB_STEPS[-1])
-                        ii.update(thumburl=fake.thumb_url(f, step), thumbwidth=width,
+                        ii.update(thumburl=f.thumb_override or fake.thumb_url(f, step), thumbwidth=width,
                                   thumbheight=max(1, round(f.height * width / f.width)))
                 ii["url"] = fake.file_url(f)
-                ii["descriptionurl"] = "https://commons.wikimedia.org/wiki/" + quote(f.name)
+                ii["descriptionurl"] = "https://commons.wikimedia.org/wiki/File:" + quote(f.name)
                 ii["descriptionshorturl"] = f"https://commons.wikimedia.org/w/index.php?curid={f.pageid}"
             if "mime" in props:
                 ii["mime"] = f.mime

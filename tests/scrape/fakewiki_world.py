@@ -92,6 +92,7 @@ def make_world() -> World:
     w.add_file(edge, "Nuked.jpg", 640, 480, ext={**CC_BY, "DeletionReason": "Copyright violation"})
     w.add_file(edge, "No metadata.jpg", 640, 480, ext={})
     w.add_file(edge, "Missing fields.jpg", 640, 480, ext={"License": ("cc0", "commons-templates")})
+    w.add_file(edge, "Elsewhere.jpg", 640, 480, thumb_override="http://evil.example/x.jpg", ext={**CC0})
     w.add_file(edge, "PNG photo.png", 700, 500, mime="image/png", ext={**PD, "Artist": "<bdi>Ann</bdi>"})
     return w
 
@@ -118,3 +119,24 @@ group = "doppelganger"
 def write_categories(path: Path, text: str = CATEGORIES_TOML) -> Path:
     path.write_text(text, encoding="utf-8")
     return path
+
+
+def world_from_categories(roots, files_per_category: int = 2) -> World:
+    """A world holding every configured root category (as ``load_categories`` gives them), each
+    with a photo subcategory, an excluded "in art" subcategory and a few licensed files."""
+    w = World()
+    lics = [CC_BY, PD, CC0, CC_BY_SA]
+    for i, r in enumerate(roots):
+        cat = "Category:" + r.title
+        w.category(cat)
+        sub = f"Category:{r.title} - views"
+        w.link(cat, sub)
+        w.link(cat, f"Category:{r.title} in art")
+        w.add_file(f"Category:{r.title} in art", f"{r.title} painting.jpg", 800, 600, ext={**PD})
+        for j in range(files_per_category):
+            where = sub if j == 0 else cat
+            w.add_file(where, f"{r.title} {j}.jpg", 800, 600 + j,
+                       ext={**lics[(i + j) % 4], "Artist": f"Photographer {i}",
+                            "DateTimeOriginal": f"{1900 + (7 * i + j) % 125}-06-01",
+                            "GPSLatitude": str((i * 37) % 170 - 85), "GPSLongitude": str((i * 71) % 360 - 180)})
+    return w

@@ -10,7 +10,8 @@ import requests
 
 from scrape_helpers import CONTACT
 from hardmatch.errors import ConfigError, NetworkError
-from hardmatch.scrape.client import ApiError, ClientConfig, CommonsClient, UserAgentRejected, backoff_delay, user_agent
+from hardmatch.scrape.client import (ApiError, ClientConfig, CommonsClient, UserAgentRejected, backoff_delay,
+                                     parse_retry_after, user_agent)
 
 
 def client(fake, sleep, **cfg) -> CommonsClient:
@@ -83,15 +84,19 @@ def test_list_continuation_merges_continue_verbatim(fake, world, fake_sleep):
     assert batches[-1].resume is None
 
 
+def generator_imageinfo(fake, world, sleep, *, transform_limit, gcmlimit, iiprop):
+    """All batches of generator=categorymembers + prop=imageinfo over Category:Moon."""
+    world.transform_limit = transform_limit
+    world.list_max = 500
+    params = {"generator": "categorymembers", "gcmtitle": "Category:Moon", "gcmtype": "file",
+              "gcmlimit": str(gcmlimit), "prop": "imageinfo", "iiprop": iiprop, "iiurlwidth": "330"}
+    return list(client(fake, sleep).query(params))
+
+
 def test_generator_prop_continuation_resends_the_same_batch(fake, world, fake_sleep):
     """gcmlimit 60 with iiurlwidth > TRANSFORM_LIMIT 50: imageinfo continues, the same 60 pages
     come back (done ones without imageinfo); one batch is yielded only at batchcomplete."""
-    world.transform_limit = 50
-    world.list_max = 500
-    c = client(fake, fake_sleep)
-    params = {"generator": "categorymembers", "gcmtitle": "Category:Moon", "gcmtype": "file", "gcmlimit": "60",
-              "prop": "imageinfo", "iiprop": "url|sha1|size", "iiurlwidth": "330"}
-    batches = list(c.query(params))
+    batches = generator_imageinfo(fake, world, fake_sleep, transform_limit=50, gcmlimit=60, iiprop="url|sha1|size")
     calls = fake.api_calls()
     assert "iicontinue" not in calls[0]["params"] and calls[1]["params"]["iicontinue"]
     assert calls[1]["params"]["continue"] == "||"  # first request: no generator continuation yet
@@ -106,12 +111,7 @@ def test_generator_prop_continuation_resends_the_same_batch(fake, world, fake_sl
 
 
 def test_prop_continuation_inside_a_later_generator_batch(fake, world, fake_sleep):
-    world.transform_limit = 5
-    world.list_max = 500
-    c = client(fake, fake_sleep)
-    params = {"generator": "categorymembers", "gcmtitle": "Category:Moon", "gcmtype": "file", "gcmlimit": "12",
-              "prop": "imageinfo", "iiprop": "url", "iiurlwidth": "330"}
-    batches = list(c.query(params))
+    batches = generator_imageinfo(fake, world, fake_sleep, transform_limit=5, gcmlimit=12, iiprop="url")
     assert [b.requests for b in batches][:5] == [3, 3, 3, 3, 3]
     later = [e["params"] for e in fake.api_calls() if "iicontinue" in e["params"] and "gcmcontinue" in e["params"]]
     assert later and all(p["continue"] == "gcmcontinue||" for p in later)
@@ -147,11 +147,14 @@ def test_maxlag_waits_retry_after(fake, world, fake_sleep):
 
 
 def test_real_lag_above_maxlag(fake, world, fake_sleep):
+    """Lag is waited out (Retry-After = max(maxlag, 5)) for max_lag_waits answers without using up
+    attempts; only then does each further maxlag count as a failed attempt."""
     world.lag = 9.0
-    c = client(fake, fake_sleep, max_attempts=3)
+    c = client(fake, fake_sleep, max_attempts=3, max_lag_waits=4)
     with pytest.raises(NetworkError, match="maxlag"):
         c.request(members_params())
-    assert len(fake_sleep.calls) == 2 and all(s >= 5 for s in fake_sleep.calls)  # Retry-After max(maxlag, 5)
+    assert len(fake.api_calls()) == 4 + 3
+    assert len(fake_sleep.calls) == 6 and all(s >= 5 for s in fake_sleep.calls)
 
 
 def test_429_with_retry_after(fake, world, fake_sleep):
@@ -221,3 +224,32 @@ def test_api_calls_are_serial_across_threads(fake, world):
     assert not errors
     assert len(fake.api_calls()) >= 4 * 9
     assert fake.max_overlap("api") == 1
+
+
+@pytest.mark.parametrize("value, seconds", [
+    ("5", 5.0), (" 120 ", 120.0), ("-3", 0.0), (None, None), ("soon", None),
+    ("Wed, 21 Oct 2015 07:28:10 GMT", 10.0),  # an HTTP date, 10 s after "now"
+    ("Wed, 21 Oct 2015 07:27:00 GMT", 0.0),   # already past
+])
+def test_parse_retry_after(value, seconds):
+    now = 1445412480.0  # 2015-10-21T07:28:00Z
+    assert parse_retry_after(value, now=now) == seconds
+
+
+def test_breaker_pauses_everything_after_a_run_of_429s(fake, world):
+    t = [0.0]
+    waits = []
+
+    def sleep(s):
+        waits.append(round(s, 3))
+        t[0] += s
+
+    world.add_fault("429", times=4)
+    c = CommonsClient(fake.api_url, CONTACT, ClientConfig(breaker_threshold=3, breaker_pause_s=60,
+                                                          backoff_base=1, backoff_cap=1),
+                      sleep=sleep, clock=lambda: t[0], rng=random.Random(0))
+    assert "query" in c.request(members_params())
+    assert c.breaker.trips == 1
+    assert any(59 <= w <= 60 for w in waits)  # the pause, once
+    assert sum(w > 2 for w in waits) == 1
+    assert len(fake.api_calls()) == 5

@@ -5,7 +5,6 @@ import csv
 import hashlib
 import json
 import re
-from pathlib import Path
 
 import pytest
 from PIL import Image
@@ -56,6 +55,7 @@ def test_manifest_images_and_attribution(scraped, world):
     assert rejected["File:Vector drawing.svg"].startswith("not a raster image")
     assert rejected["File:Moon small.jpg"].startswith("too small")
     assert "decompression bomb" in rejected["File:Bomb.png"]
+    assert rejected["File:Elsewhere.jpg"] == "thumbnail host 'evil.example' is not allowed"
     # duplicates: by page id (listed under two roots: kept once, under the first) and by sha1
     assert titles["File:Arco degli Argentari 00.jpg"]["category"] == "Arco degli Argentari"
     assert [r["title"] for r in recs].count("File:Arco degli Argentari 00.jpg") == 1
@@ -111,6 +111,10 @@ def test_manifest_images_and_attribution(scraped, world):
     assert row["source_url"].startswith("https://commons.wikimedia.org/wiki/")
     assert row["modifications"].startswith("downscaled to 330 x")
     assert {x["author"] for x in rows if x["title"] == "File:Missing fields.jpg"} == {"Unknown author"}
+    notes = {x["title"]: x["modifications"] for x in rows}
+    assert notes["File:Huge scan.tif"] == ("downscaled to 330 x 330 px and converted to JPEG by Wikimedia's "
+                                           "thumbnailer; no other changes")
+    assert notes["File:Moon 240px original.jpg"] == "none (original file)"
 
 
 def test_server_log_shows_a_polite_client(scraped):
@@ -197,3 +201,65 @@ def test_download_faults_do_not_abort_the_run(fake, world, cats_toml, tmp_path, 
     world.faults.clear()
     cli(*scrape_args(fake, cats_toml, out, "--max-attempts", "2"), check=True)
     assert "File:Moon 001.jpg" in by_title(read_manifest(out / "manifest.jsonl"))
+
+
+def test_a_failing_category_is_recorded_and_skipped(fake, world, cats_toml, tmp_path, cli):
+    world.add_fault("error:invalidcategory", times=100, when=lambda params, path: params.get("cmtitle") == "Category:Moon")
+    out = tmp_path / "e"
+    cli(*scrape_args(fake, cats_toml, out), check=True)
+    run = json.loads((out / "run.json").read_text())
+    assert run["failed_categories"] == [{"title": "Category:Moon",
+                                         "reason": "MediaWiki API error invalidcategory: Injected API error "
+                                                   f"invalidcategory. ({fake.api_url})"}]
+    cats = {r["category"] for r in read_manifest(out / "manifest.jsonl")}
+    assert cats == {"Arco degli Argentari", "Edge cases"}
+
+
+def test_help_lists_the_options(cli):
+    p = cli("scrape", "--help", check=True)
+    assert "--contact" in p.stdout and "--allow-share-alike" in p.stdout and "--thumb-width" in p.stdout
+    p = cli("stats", "--help", check=True)
+    assert "MANIFEST" in p.stdout and "--json" in p.stdout
+
+
+def test_categories_can_be_appended_to_a_scrape(fake, cats_toml, tmp_path, cli):
+    full = tmp_path / "full"
+    cli(*scrape_args(fake, cats_toml, full), check=True)
+    text = cats_toml.read_text()
+    first_two = tmp_path / "two.toml"
+    first_two.write_text(text[: text.index('[[category]]\ntitle = "Edge cases"')])
+    out = tmp_path / "grown"
+    cli(*scrape_args(fake, first_two, out), check=True)
+    assert {r["category"] for r in read_manifest(out / "manifest.jsonl")} == {"Arco degli Argentari", "Moon"}
+    p = cli(*scrape_args(fake, cats_toml, out), check=True)
+    assert json.loads(p.stdout)["resumed"] is True
+    for name in ("manifest.jsonl", "ATTRIBUTION.csv", "rejected.jsonl", "categories.jsonl"):
+        assert (out / name).read_bytes() == (full / name).read_bytes(), name
+
+    changed = tmp_path / "changed.toml"
+    changed.write_text(text.replace('title = "Category:Moon"\ngroup = "celestial"',
+                                    'title = "Category:Moon"\ngroup = "celestial"\ndepth = 0'))
+    p = cli(*scrape_args(fake, changed, out))
+    assert p.returncode == 1 and "category 'Moon' was scraped here with other settings" in p.stderr
+
+
+def test_a_corrupt_state_file_is_named(fake, cats_toml, tmp_path, cli):
+    out = tmp_path / "c"
+    out.mkdir()
+    (out / "state.sqlite").write_bytes(b"this is not a database" * 100)
+    p = cli(*scrape_args(fake, cats_toml, out))
+    assert p.returncode == 1 and "state.sqlite" in p.stderr and "not a usable scrape state" in p.stderr
+
+
+def test_check_categories(fake, cats_toml, tmp_path, cli):
+    p = cli(*scrape_args(fake, cats_toml, tmp_path / "chk", "--check-categories"), check=True)
+    lines = p.stdout.splitlines()
+    assert lines[0].split()[:4] == ["category", "group", "files", "subcats"]
+    moon = next(x for x in lines if x.startswith("Moon "))
+    assert moon.split()[1:4] == ["celestial", "64", "0"] and moon.endswith("ok")
+    assert not (tmp_path / "chk").exists() and fake.media_calls() == []
+    bad = tmp_path / "bad.toml"
+    bad.write_text(cats_toml.read_text() + '\n[[category]]\ntitle = "Moonn"\ngroup = "celestial"\n')
+    p = cli(*scrape_args(fake, bad, tmp_path / "chk", "--check-categories"))
+    assert p.returncode == 1 and "1 of 4 categories list nothing: Moonn" in p.stderr
+    assert "LISTS NOTHING" in next(x for x in p.stdout.splitlines() if x.startswith("Moonn"))
