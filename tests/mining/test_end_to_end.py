@@ -5,6 +5,7 @@ from __future__ import annotations
 import hashlib
 import json
 import zipfile
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -133,6 +134,18 @@ def test_filter_writes_list_histogram_and_summary(pipeline):
     assert [k["pair_id"] for k in kept] == [o for o in order if o in {k["pair_id"] for k in kept}]
     assert s["kept"] + s["below"] + s["above"] + s["unscored"] == 50
     assert f"{len(kept)} of 50 pairs" in p.stdout
+
+
+def test_annotator_reads_the_window_list(pipeline, tmp_path, monkeypatch):
+    triage = pytest.importorskip("annotator.triage")
+    monkeypatch.chdir(tmp_path)  # paths resolve from the list's own folder, not the current one
+    got = triage.load_candidates(pipeline["window"])
+    want = pipeline["cands"]
+    assert [c.pair_id for c in got] == [c["pair_id"] for c in want]
+    data = pipeline["fx"].manifest.parent
+    for g, w in zip(got, want):
+        assert Path(g.path_A).resolve() == (data / w["A"]["local_path"]).resolve()
+        assert Path(g.path_B).resolve() == (data / w["B"]["local_path"]).resolve()
 
 
 def test_build_layout_and_refusals(pipeline, shared_dir):
