@@ -8,13 +8,13 @@ import pytest
 from hypothesis import given, settings, strategies as st
 from PIL import Image, ImageOps
 
-from conftest import run_cli
 from hardmatch.errors import ConfigError, RunError, WeightsError
 from hardmatch.mining.candidates import Candidate, read_candidates, write_candidates
 from hardmatch.mining.images import lr_size, orient_points, oriented_size
 from hardmatch.mining.score import score_candidates
 from hardmatch.mining.scorers import ScorerConfig, default_window, map_statistic, match_statistic
 from hardmatch.mining.window import apply_window
+from mining_fixtures import run_cli
 
 
 @settings(max_examples=30, deadline=None)
