@@ -1,0 +1,63 @@
+"""Which images a release may carry, and the attribution line of an image.
+
+The licence policy is the scraper's (:mod:`hardmatch.scrape.licenses`, one policy for the whole
+toolkit): the manifest's ``license`` object is read as the Commons fields it came from, and
+NC, ND and unrecognised licences are refused. On top, the release needs the attribution the
+licence requires: an image whose licence needs attribution (``attribution_required``, or any
+CC BY tier) must carry an author or a credit line.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Iterable
+
+from ..scrape.licenses import TIERS, decide
+
+#: Tiers a release allows by default: every redistributable tier (share-alike included; the
+#: scraper decides what is downloaded at all).
+RELEASE_TIERS: tuple[str, ...] = TIERS
+NEEDS_ATTRIBUTION = ("by", "by-sa")
+
+
+def _as_extmetadata(licence: Any) -> dict:
+    """The manifest ``license`` object as the Commons extmetadata fields it was read from."""
+    lic = licence if isinstance(licence, dict) else {}
+    return {name: {"value": str(lic.get(key) or "")} for name, key in (
+        ("License", "code"), ("LicenseShortName", "short"), ("UsageTerms", "usage_terms"), ("LicenseUrl", "url"))}
+
+
+@dataclass(frozen=True)
+class LicenceVerdict:
+    ok: bool
+    tier: str | None
+    reason: str = ""  # why not, when not ok
+
+
+def check_licence(entry: dict, allowed: Iterable[str] = RELEASE_TIERS) -> LicenceVerdict:
+    """Whether the manifest entry ``entry`` (a dict) may go into a release."""
+    lic = entry.get("license")
+    if not isinstance(lic, dict) or not any(str(lic.get(k) or "").strip() for k in ("code", "short", "url")):
+        return LicenceVerdict(False, None, "has no licence")
+    d = decide(_as_extmetadata(lic), frozenset(allowed))
+    if not d.accepted:
+        return LicenceVerdict(False, d.tier, f"is refused: {d.reason}")
+    needs = bool(lic.get("attribution_required")) or d.tier in NEEDS_ATTRIBUTION
+    if needs and not (_text(entry.get("author")) or _text(entry.get("credit"))):
+        return LicenceVerdict(False, d.tier, f"licence {_text(lic.get('short')) or d.tier!r} requires attribution "
+                                             "but the entry has no author or credit")
+    return LicenceVerdict(True, d.tier)
+
+
+def _text(v: Any) -> str:
+    return v.strip() if isinstance(v, str) else ""
+
+
+def attribution_line(entry: dict) -> str:
+    """One human-readable line: ``"<title>" by <author>, <licence> (<licence url>), <page url>``."""
+    lic = entry.get("license") or {}
+    who = _text(entry.get("author")) or _text(entry.get("credit")) or "unknown author"
+    title = _text(entry.get("title")).removeprefix("File:")
+    lic_s = _text(lic.get("short")) or _text(lic.get("code"))
+    url = _text(lic.get("url"))
+    page = _text(entry.get("curid_url")) or _text(entry.get("description_url"))
+    return f'"{title}" by {who}, {lic_s}' + (f" ({url})" if url else "") + (f", {page}" if page else "")
