@@ -93,7 +93,11 @@ class Dataset:
 def discover_pairs(root: str | Path) -> list[Pair]:
     """Every pair folder under ``root``, sorted by path, by the official rule: a folder holding
     ``corresp.txt`` and either ``A.jpg`` + ``B.jpg`` or ``A_lr.jpg`` + ``B_lr.jpg``.
-    The category of a pair is its folder's parent, relative to ``root``."""
+
+    The category of a pair is what the official loader splits by: the *grandparent* of the pair
+    folder (``<root>/<category>/<sub>/<pair>/``), relative to ``root``. Where that is the root
+    itself (the flat ``<root>/<category>/<pair>/`` layout, on which the official loader would see a
+    single category), the parent folder is the category. ``name`` is the rest of the path."""
     root = Path(root)
     if not root.is_dir():
         raise DatasetError("dataset folder does not exist", root)
@@ -107,12 +111,13 @@ def discover_pairs(root: str | Path) -> list[Pair]:
     found.sort()
     pairs = []
     for d in found:
-        rel_cat = "." if d == root else d.parent.relative_to(root).as_posix()
-        if rel_cat == ".":
+        if d == root or d.parent == root:
             raise DatasetError(
                 "pair folder lies directly in the dataset root; expected <root>/<category>/<pair>/", d
             )
-        pairs.append(Pair(root=root, dir=d, category=rel_cat, name=d.name))
+        cat_dir = d.parent if d.parent.parent == root else d.parent.parent
+        pairs.append(Pair(root=root, dir=d, category=cat_dir.relative_to(root).as_posix(),
+                          name=d.relative_to(cat_dir).as_posix()))
     return pairs
 
 
@@ -120,7 +125,8 @@ def split_categories(categories: Iterable[str], *, seed: int = SPLIT_SEED) -> di
     """Category -> ``"val"`` | ``"test"``, as the official loader: categories sorted, shuffled with
     ``random.Random(1337)``, the first 10 are val. For a dataset of N != 100 categories the first
     ``round(N / 10)`` (at least 1 when N >= 2) are val, keeping the official 10 %."""
-    cats = sorted(set(categories))
+    # Sorted as the official loader sorts Paths: by their parts, not as plain strings.
+    cats = sorted(set(categories), key=lambda c: tuple(c.split("/")))
     n = len(cats)
     n_val = OFFICIAL_N_VAL if n == 100 else (max(1, round(n / 10)) if n >= 2 else 0)
     shuffled = cats.copy()
