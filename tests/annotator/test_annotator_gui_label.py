@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from annotator import viewport as V
-from annotator_gui import App, spread_rows, wait_for
+from .annotator_gui import App, spread_rows, wait_for
 from hardmatch import annotations as an
 from hardmatch.dataset import read_corresp
 

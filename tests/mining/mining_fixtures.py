@@ -59,23 +59,9 @@ class Fixture:
         return gt if a_sha == sha1_A else gt[:, [2, 3, 0, 1]]
 
 
-def _root_conftest():
-    """tests/conftest.py as a module of its own name: ``from conftest import ...`` would find
-    whichever sub-folder's conftest pytest imported first when the whole suite runs."""
-    import importlib.util
-    import sys
-
-    name = "hardmatch_tests_root_conftest"
-    if name not in sys.modules:
-        spec = importlib.util.spec_from_file_location(name, Path(__file__).resolve().parents[1] / "conftest.py")
-        mod = importlib.util.module_from_spec(spec)
-        sys.modules[name] = mod
-        spec.loader.exec_module(mod)
-    return sys.modules[name]
-
-
 #: ``python -m hardmatch ARGS`` in a subprocess (tests/conftest.py's runner).
-run_cli = _root_conftest().run_cli
+from tests.conftest import run_cli  # noqa: E402,F401
+
 
 
 def manifest_record(**fields) -> dict:

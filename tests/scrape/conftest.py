@@ -6,11 +6,9 @@ from pathlib import Path
 
 import pytest
 
-sys.path.insert(0, str(Path(__file__).parent))  # fakewiki, fakewiki_world, scrape_helpers
-
-from fakewiki import FakeCommons  # noqa: E402
-from fakewiki_world import make_world, write_categories  # noqa: E402
-from scrape_helpers import FakeSleep  # noqa: E402
+from .fakewiki import FakeCommons  # noqa: E402
+from .fakewiki_world import make_world, write_categories  # noqa: E402
+from .scrape_helpers import FakeSleep  # noqa: E402
 
 
 @pytest.fixture

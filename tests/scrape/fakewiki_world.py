@@ -7,7 +7,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from fakewiki import World
+from .fakewiki import World
 
 CC_BY = {"LicenseShortName": "CC BY 4.0", "License": ("cc-by-4.0", "commons-templates"),
          "LicenseUrl": "https://creativecommons.org/licenses/by/4.0", "UsageTerms": "Creative Commons Attribution 4.0",

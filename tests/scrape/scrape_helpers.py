@@ -5,7 +5,7 @@ import os
 import sys
 from pathlib import Path
 
-from fakewiki import FakeCommons
+from .fakewiki import FakeCommons
 
 REPO = Path(__file__).resolve().parents[2]
 CONTACT = "hardmatch-tests@example.org"

@@ -8,7 +8,7 @@ import threading
 import pytest
 import requests
 
-from scrape_helpers import CONTACT
+from .scrape_helpers import CONTACT
 from hardmatch.errors import ConfigError, NetworkError
 from hardmatch.scrape.client import (ApiError, ClientConfig, CommonsClient, UserAgentRejected, backoff_delay,
                                      parse_retry_after, user_agent)

@@ -9,10 +9,10 @@ import re
 import pytest
 import requests
 
-from fakewiki import FakeCommons, World
+from .fakewiki import FakeCommons, World
 from hardmatch.scrape.client import user_agent
 from hardmatch.scrape.extmeta import EXTMETADATA_KEYS
-from scrape_helpers import CONTACT
+from .scrape_helpers import CONTACT
 
 
 @pytest.fixture(scope="module")

@@ -4,7 +4,7 @@ from __future__ import annotations
 import subprocess
 import sys
 
-from scrape_helpers import REPO, cli_env
+from .scrape_helpers import REPO, cli_env
 
 
 def test_import_is_light_and_silent():

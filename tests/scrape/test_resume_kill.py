@@ -14,7 +14,7 @@ from urllib.parse import urlsplit
 
 import pytest
 
-from scrape_helpers import cli_command, cli_env, scrape_args
+from .scrape_helpers import cli_command, cli_env, scrape_args
 
 
 def tree_digest(out: Path) -> dict[str, str]:

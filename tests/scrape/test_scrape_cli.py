@@ -9,8 +9,8 @@ import re
 import pytest
 from PIL import Image
 
-from scrape_helpers import CONTACT, scrape_args
-from fakewiki import THUMB_STEPS
+from .scrape_helpers import CONTACT, scrape_args
+from .fakewiki import THUMB_STEPS
 from hardmatch.scrape.manifest import MANIFEST_FIELDS, read_manifest
 
 
