@@ -585,13 +585,10 @@ def read_wxbs_corrs(path: str | Path, *, convention: Convention = "corner") -> n
 
     The WxBS release does not state its pixel convention; ``convention`` names the one the file
     uses (``"center"`` adds 0.5). Raises :class:`DatasetError` naming file and line."""
+    from .dataset import read_text_file
+
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise DatasetError("file is missing", path) from None
-    except (OSError, UnicodeDecodeError) as e:
-        raise DatasetError(f"cannot read file: {e}", path) from None
+    text = read_text_file(path)
     rows = []
     for lineno, line in enumerate(text.splitlines(), start=1):
         s = line.split("#", 1)[0].replace(",", " ").split()

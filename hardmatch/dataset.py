@@ -149,6 +149,18 @@ def select_split(pairs: Sequence[Pair], split: Split) -> list[Pair]:
     return [p for p in pairs if which[p.category] == split]
 
 
+def read_text_file(path: str | Path) -> str:
+    """A UTF-8 text file's content; :class:`DatasetError` naming the file when it is missing or
+    unreadable."""
+    path = Path(path)
+    try:
+        return path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise DatasetError("file is missing", path) from None
+    except (OSError, UnicodeDecodeError) as e:
+        raise DatasetError(f"cannot read file: {e}", path) from None
+
+
 def read_corresp(path: str | Path) -> np.ndarray:
     """Read a ``corresp*.txt``: (N, 4) float32 rows ``xA yA xB yB`` (pixels, corner convention).
 
@@ -156,12 +168,7 @@ def read_corresp(path: str | Path) -> np.ndarray:
     malformed line raises :class:`DatasetError` naming the file and the line.
     """
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise DatasetError("file is missing", path) from None
-    except (OSError, UnicodeDecodeError) as e:
-        raise DatasetError(f"cannot read file: {e}", path) from None
+    text = read_text_file(path)
     rows: list[list[float]] = []
     for lineno, line in enumerate(text.splitlines(), start=1):
         if not line.strip():
