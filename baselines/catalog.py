@@ -184,14 +184,15 @@ METHODS: tuple[MethodSpec, ...] = (
     # dense -----------------------------------------------------------------------------------
     MethodSpec(
         name="roma", family="dense", factory="baselines.roma:RoMaMatcher",
-        config={"num_matches": 5000, "coarse_res": 560, "upsample_res": 864, "mixed_precision": True},
+        config={"num_matches": 5000, "coarse_res": 560, "upsample_res": 864, "mixed_precision": True,
+                "seed": 0},
         extra="roma", convention="corner", weights=(W_ROMA_OUTDOOR, W_DINOV2_L), requires=("romatch",),
         description="RoMa outdoor (romatch), 5000 matches sampled by certainty", paper_mAA10=48.1,
         supports_locate=True,
     ),
     MethodSpec(
         name="romav2", family="dense", factory="baselines.romav2:RoMaV2Matcher",
-        config={"num_matches": 5000, "setting": "precise"},
+        config={"num_matches": 5000, "setting": "precise", "seed": 0},
         extra="romav2", convention="corner", weights=(W_ROMAV2,), requires=("romav2",),
         description="RoMa v2 (romav2, 'precise' setting), 5000 matches sampled by certainty",
         paper_mAA10=46.5, supports_locate=True,
