@@ -1,0 +1,191 @@
+"""Every offline-capable method on real pairs of ``../shared/data`` on CPU: the output contract,
+the pixel convention, and better epipolar accuracy than the official fallback F.
+
+CPU-friendly settings (the test is about wiring and conventions, not the paper's numbers):
+LightGlue at 640 px and 1024 keypoints, XFeat at 2048 keypoints; classical methods at their
+presets.
+"""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from hardmatch.dataset import image_size, load_gt, open_dataset
+from hardmatch.geometry import FALLBACK_F, estimate_fundamental, symmetric_epipolar_distance
+from hardmatch.metrics import maa, pck_curve
+from hardmatch.registry import build_matcher, get_spec
+
+FAST = {
+    "sift": {}, "rootsift": {}, "orb": {}, "akaze": {},
+    "aliked-lg": {"max_keypoints": 1024, "resize": 640},
+    "disk-lg": {"max_keypoints": 1024, "resize": 640},
+    "xfeat": {"top_k": 2048},
+    "xfeat-lg": {"top_k": 2048},
+}
+TORCH_METHODS = {"aliked-lg", "disk-lg", "xfeat", "xfeat-lg"}
+PAIRS = ("adelaidermf/bonhall", "adelaidermf/glasscasea")
+
+
+@pytest.fixture(scope="module")
+def pairs(adelaide_root):
+    ds = open_dataset(adelaide_root)
+    by_key = {p.key: p for p in ds.pairs}
+    return [by_key[k] for k in PAIRS]
+
+
+_matchers: dict[str, object] = {}
+_results: dict[str, list] = {}
+
+
+def _matcher(name: str):
+    if name not in _matchers:
+        if name in TORCH_METHODS:
+            pytest.importorskip("torch")
+        _matchers[name] = build_matcher(name, device="cpu", overrides=FAST[name])
+    return _matchers[name]
+
+
+def _run(name: str, pairs) -> list:
+    if name not in _results:
+        m = _matcher(name)
+        _results[name] = [m.match_pair(p.image_A, p.image_B) for p in pairs]
+    return _results[name]
+
+
+def _maa10(kA, kB, gt) -> float:
+    F = estimate_fundamental(kA, kB).F if len(kA) else FALLBACK_F
+    e = symmetric_epipolar_distance(gt.corr[:, :2], gt.corr[:, 2:], F)
+    return maa(pck_curve(e), 10)
+
+
+@pytest.mark.parametrize("name", list(FAST))
+def test_output_contract_on_real_pairs(name, pairs):
+    for p, m in zip(pairs, _run(name, pairs)):
+        W, H = image_size(p.image_A)
+        W2, H2 = image_size(p.image_B)
+        assert m.kpts_A.dtype == np.float64 and m.kpts_B.dtype == np.float64
+        assert m.kpts_A.shape == m.kpts_B.shape and m.kpts_A.shape[1] == 2
+        assert len(m) >= 50, f"{name}: only {len(m)} matches on {p.key}"
+        assert np.isfinite(m.kpts_A).all() and np.isfinite(m.kpts_B).all()
+        assert (m.kpts_A >= 0).all() and (m.kpts_A <= [W, H]).all()
+        assert (m.kpts_B >= 0).all() and (m.kpts_B <= [W2, H2]).all()
+        if m.scores is not None:
+            assert m.scores.shape == (len(m),) and np.isfinite(m.scores).all()
+
+
+@pytest.mark.parametrize("name", list(FAST))
+def test_scores_above_the_fallback_F(name, pairs):
+    ours, fallback = [], []
+    for p, m in zip(pairs, _run(name, pairs)):
+        gt = load_gt(p)
+        ours.append(_maa10(m.kpts_A, m.kpts_B, gt))
+        fallback.append(_maa10(np.zeros((0, 2)), np.zeros((0, 2)), gt))
+    assert np.mean(ours) > np.mean(fallback) + 0.3, (name, ours, fallback)
+
+
+#: Expected median residual of the 3x test per method. OpenCV SIFT has a known +0.25 px bias in
+#: its own output (its first octave is a 2x linear upsampling whose pixel i it treats as x = i / 2,
+#: not i / 2 - 0.25); a constant bias d shows up as -2 d here. It is kept: the ``sift`` output must
+#: stay identical to the golden matches, and docs/methods.md records it. DISK (kornia, the
+#: LightGlue authors' DISK) peaks measure +0.5 px off the pixel centres they stand for (the
+#: same -2 d = -1 px here, and -0.5 px at 2x); LightGlue's pipeline passes them on as centre
+#: convention, and so do we, as the authors run it. XFeat is left out: its single-scale detector
+#: does not survive a 3x zoom (a handful of matches).
+CONVENTION_RESIDUAL = {"sift": -0.5, "aliked-lg": 0.0, "disk-lg": -1.0}
+
+
+@pytest.mark.parametrize("name", list(CONVENTION_RESIDUAL))
+def test_pixel_convention_on_an_exactly_upscaled_image(name, pairs, tmp_path):
+    """B is A (a 256 x 192 crop: multiples of 32, so XFeat does not resize) upscaled 3x by
+    OpenCV, so in the corner convention the true match of x_A is exactly 3 x_A; for detectors
+    on the pixel grid it is a pixel centre in both images (3 (i + 0.5) = 3 i + 1.5). An
+    unconverted centre-convention output would show a residual of +1 px, a corner-convention
+    output converted as if it were centre, -1 px."""
+    import cv2
+
+    img = cv2.imread(str(pairs[0].image_A), cv2.IMREAD_COLOR | cv2.IMREAD_IGNORE_ORIENTATION)
+    a = np.ascontiguousarray(img[150:342, 300:556])
+    b = cv2.resize(a, (768, 576), interpolation=cv2.INTER_LINEAR)
+    pa, pb = tmp_path / "a.png", tmp_path / "b.png"
+    cv2.imwrite(str(pa), a)
+    cv2.imwrite(str(pb), b)
+    if name in TORCH_METHODS:
+        pytest.importorskip("torch")
+    cfg = {k: v for k, v in FAST[name].items() if k != "resize"}
+    if "resize" in get_spec(name).config:
+        cfg["resize"] = None  # the extractor sees the images as they are
+    m = build_matcher(name, device="cpu", overrides=cfg).match_pair(pa, pb)
+    r = m.kpts_B - 3 * m.kpts_A
+    good = np.linalg.norm(r, axis=1) < 3
+    assert good.sum() >= 30, f"{name}: {good.sum()} matches follow the known scaling"
+    med = np.median(r[good], axis=0)
+    want = CONVENTION_RESIDUAL[name]
+    assert np.all(np.abs(med - want) < 0.2), f"{name}: median residual {med} px, expected {want}"
+
+
+def test_sift_output_is_unchanged_against_the_golden_matches(pairs, golden_dir):
+    for p, m in zip(pairs, _run("sift", pairs)):
+        g = np.load(golden_dir / f"{p.key.replace('/', '__')}.npz")
+        np.testing.assert_array_equal(m.kpts_A, g["kpts_A"])
+        np.testing.assert_array_equal(m.kpts_B, g["kpts_B"])
+
+
+@pytest.mark.parametrize("name", ["rootsift", "aliked-lg", "xfeat"])
+def test_same_inputs_same_outputs(name, pairs):
+    again = _matcher(name).match_pair(pairs[0].image_A, pairs[0].image_B)
+    first = _run(name, pairs)[0]
+    np.testing.assert_array_equal(again.kpts_A, first.kpts_A)
+    np.testing.assert_array_equal(again.kpts_B, first.kpts_B)
+
+
+@pytest.mark.parametrize("name", ["aliked-lg", "disk-lg"])
+def test_locate_predicts_gt_points_on_a_real_pair(name, pairs):
+    """Correspondence protocol: GT points of A appended to the detections; the predictions that
+    are valid land near the GT points of B."""
+    p = pairs[0]
+    gt = load_gt(p)
+    m = _matcher(name)
+    pred, valid = m.locate(p.image_A, p.image_B, gt.corr[:, :2])
+    assert pred.shape == (len(gt.corr), 2) and valid.shape == (len(gt.corr),) and valid.dtype == bool
+    assert valid.sum() >= 1
+    assert np.isfinite(pred[valid]).all()
+    err = np.linalg.norm(pred[valid] - gt.corr[valid, 2:], axis=1)
+    assert np.median(err) < 8.0, (name, np.median(err))
+    empty, v0 = m.locate(p.image_A, p.image_B, np.zeros((0, 2)))
+    assert empty.shape == (0, 2) and v0.shape == (0,)
+
+
+@pytest.mark.parametrize("name", ["aliked-lg", "disk-lg"])
+def test_query_points_are_described_like_detections(name, pairs):
+    """A query placed exactly on a detection gets that detection's descriptor, and appending
+    queries leaves the detections untouched: the appended points are wired correctly."""
+    torch = pytest.importorskip("torch")
+    from baselines._common import rgb_tensor
+
+    m = _matcher(name)
+    dev, ex, _ = m._build()
+    img = rgb_tensor(pairs[0].image_A, dev)
+    with torch.inference_mode():
+        plain = m._extract(ex, img)
+        q = plain["keypoints"][0][:25].numpy()
+        withq = m._extract(ex, img, q)
+    n = plain["keypoints"].shape[1]
+    assert withq["keypoints"].shape[1] == n + 25
+    torch.testing.assert_close(withq["keypoints"][0][:n], plain["keypoints"][0])
+    torch.testing.assert_close(withq["keypoints"][0][n:], plain["keypoints"][0][:25], atol=1e-3, rtol=0)
+    torch.testing.assert_close(withq["descriptors"][0][:n], plain["descriptors"][0])
+    cos = (withq["descriptors"][0][n:] * plain["descriptors"][0][:25]).sum(-1)
+    assert float(cos.min()) > 0.999
+
+
+def test_a_bad_image_is_a_clear_dataset_error(tmp_path):
+    from hardmatch.errors import DatasetError
+
+    bad = tmp_path / "A.jpg"
+    bad.write_bytes(b"not a jpeg")
+    for name in ("sift", "aliked-lg"):
+        if name in TORCH_METHODS:
+            pytest.importorskip("torch")
+        with pytest.raises(DatasetError) as e:
+            _matcher(name).match_pair(bad, bad)
+        assert str(bad) in str(e.value)
