@@ -65,6 +65,7 @@ class LightGlueMatcher(Matcher):
         self.width_confidence = float(width_confidence)
         self.mixed_precision = bool(mixed_precision)
         self._models: dict[str, tuple[Any, Any]] = {}
+        require(FEATURES[features], method=_METHOD[features], check=False)  # fail once, up front
 
     # -- models -----------------------------------------------------------------------------
     def _build(self):

@@ -77,6 +77,8 @@ class LoMaMatcher(Matcher):
         self.filter_threshold = float(filter_threshold)
         self.mixed_precision = bool(mixed_precision)
         self._models: dict[str, Any] = {}
+        _, files, method = VARIANTS[variant]
+        require(files, method=method, check=False)  # fail once, up front, where weights are missing
 
     def _build(self):
         dev = torch_device(self.device)

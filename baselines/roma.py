@@ -64,6 +64,7 @@ class RoMaMatcher(Matcher):
         self.mixed_precision = bool(mixed_precision)
         self.seed = int(seed)
         self._models: dict[str, Any] = {}
+        require((W_ROMA_OUTDOOR, W_DINOV2_L), method="roma", check=False)  # fail once, up front
 
     def _build(self):
         dev = torch_device(self.device)

@@ -44,6 +44,18 @@ def dinov3_code_dir() -> Path:
     return hub_dir() / f"{DINOV3_REPO.replace('/', '_')}_{DINOV3_COMMIT}"
 
 
+def _require_dinov3_code() -> None:
+    code = dinov3_code_dir()
+    if not (code / "hubconf.py").is_file():
+        raise WeightsError(
+            f"romav2 needs the DINOv3 model code that torch hub keeps at {code} (repo "
+            f"{DINOV3_REPO} at commit {DINOV3_COMMIT}); it is not there. Online, fetch it once with: "
+            f"python -c \"import torch; torch.hub.load('{DINOV3_REPO}:{DINOV3_COMMIT}', "
+            f"'dinov3_vitl16', pretrained=False, skip_validation=True)\"; offline, copy that folder "
+            f"from a machine that has it."
+        )
+
+
 class RoMaV2Matcher(Matcher):
     """RoMa v2.
 
@@ -64,21 +76,15 @@ class RoMaV2Matcher(Matcher):
         self.setting = setting
         self.seed = int(seed)
         self._models: dict[str, Any] = {}
+        require((W_ROMAV2,), method="romav2", check=False)  # fail once, up front
+        _require_dinov3_code()
 
     def _build(self):
         dev = torch_device(self.device)
         key = str(dev)
         if key not in self._models:
             require((W_ROMAV2,), method="romav2")
-            code = dinov3_code_dir()
-            if not (code / "hubconf.py").is_file():
-                raise WeightsError(
-                    f"romav2 needs the DINOv3 model code that torch hub keeps at {code} (repo "
-                    f"{DINOV3_REPO} at commit {DINOV3_COMMIT}); it is not there. Online, fetch it once with: "
-                    f"python -c \"import torch; torch.hub.load('{DINOV3_REPO}:{DINOV3_COMMIT}', "
-                    f"'dinov3_vitl16', pretrained=False, skip_validation=True)\"; offline, copy that folder "
-                    f"from a machine that has it."
-                )
+            _require_dinov3_code()
             import romav2
             import romav2.device
 

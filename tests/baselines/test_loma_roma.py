@@ -86,9 +86,8 @@ def test_wiring_loma_match_and_locate_meet_the_contract(loma_b128_hub, monkeypat
 
 def test_loma_offline_without_weights_is_one_clear_error(empty_hub, monkeypatch):
     monkeypatch.setattr(torch.hub, "download_url_to_file", _no_network)
-    m = build_matcher("loma-g", device="cpu")
     with pytest.raises(WeightsError) as e:
-        m.match_pair("A.jpg", "B.jpg")
+        build_matcher("loma-g", device="cpu")
     msg = str(e.value)
     for needle in ("loma_G.pth", "dad.pth", "dinov2_vitl14_pretrain.pth", str(empty_hub / "loma_G.pth"),
                    "https://github.com/davnords/storage/releases/download/loma/loma_G.pth",
@@ -122,9 +121,11 @@ def test_cuda_asked_for_without_a_gpu_is_a_config_error(loma_b128_hub, monkeypat
     assert "--device cpu" in str(e.value)
 
 
-def test_bad_options_are_config_errors():
+def test_bad_options_are_config_errors(loma_b128_hub, monkeypatch):
+    """Options are checked before weights (so this runs without any real weights)."""
+    monkeypatch.setenv("TORCH_HOME", str(loma_b128_hub))
     with pytest.raises(ConfigError):
-        build_matcher("loma-g", overrides={"n_layers": 12})
+        build_matcher("loma-b128", overrides={"n_layers": 12})
     with pytest.raises(ConfigError):
         build_matcher("roma", overrides={"coarse_res": 500})
     with pytest.raises(ConfigError):
@@ -135,7 +136,7 @@ def test_bad_options_are_config_errors():
 
 def test_roma_offline_without_weights_is_one_clear_error(empty_hub):
     with pytest.raises(WeightsError) as e:
-        build_matcher("roma", device="cpu").match_pair("A.jpg", "B.jpg")
+        build_matcher("roma", device="cpu")
     msg = str(e.value)
     assert "roma_outdoor.pth" in msg and "dinov2_vitl14_pretrain.pth" in msg
     assert "https://github.com/Parskatt/storage/releases/download/roma/roma_outdoor.pth" in msg
@@ -143,9 +144,8 @@ def test_roma_offline_without_weights_is_one_clear_error(empty_hub):
 
 
 def test_romav2_offline_without_weights_is_one_clear_error(empty_hub):
-    m = build_matcher("romav2", device="cpu")
     with pytest.raises(WeightsError) as e:
-        m.certainty("A.jpg", "B.jpg")
+        build_matcher("romav2", device="cpu")
     assert "romav2.0.1.pt" in str(e.value) and "hardmatch weights import PATH" in str(e.value)
 
 
@@ -153,7 +153,7 @@ def test_romav2_without_the_dinov3_code_says_where_it_belongs(empty_hub):
     empty_hub.mkdir(parents=True)
     torch.save({"w": torch.zeros(1)}, empty_hub / "romav2.0.1.pt")  # stands in for the real file
     with pytest.raises(WeightsError) as e:
-        build_matcher("romav2", device="cpu").match_pair("A.jpg", "B.jpg")
+        build_matcher("romav2", device="cpu")
     msg = str(e.value)
     assert "facebookresearch_dinov3_adc254450203739c8149213a7a69d8d905b4fcfa" in msg
     assert str(empty_hub.parent) in msg
