@@ -27,11 +27,11 @@ import json
 import logging
 import os
 import sys
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Iterable, Literal, Sequence
 
+from .atomic import atomic_write_chunks
 from .errors import ConfigError, NetworkError, WeightsError
 from .registry import MethodSpec, WeightFile, all_methods, get_spec
 
@@ -210,25 +210,16 @@ def safe_load_check(path: str | Path) -> None:
 
 # --- fetch and import --------------------------------------------------------------------------
 def _copy_stream_atomic(chunks: Iterable[bytes], dest: Path) -> str:
-    """Write ``chunks`` to ``dest`` through a temporary file beside it (fsync + rename); return
-    the sha256 of what was written. A crash leaves no partial ``dest``."""
-    dest.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{dest.name}.", suffix=".part", dir=dest.parent)
+    """Write ``chunks`` to ``dest`` atomically (:func:`~hardmatch.atomic.atomic_write_chunks`);
+    return the sha256 of what was written. A crash leaves no partial ``dest``."""
     h = hashlib.sha256()
-    try:
-        with os.fdopen(fd, "wb") as f:
-            for c in chunks:
-                f.write(c)
-                h.update(c)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, dest)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except FileNotFoundError:
-            pass
-        raise
+
+    def hashed():
+        for c in chunks:
+            h.update(c)
+            yield c
+
+    atomic_write_chunks(dest, hashed())
     return h.hexdigest()
 
 

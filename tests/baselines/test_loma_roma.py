@@ -21,13 +21,6 @@ from hardmatch.errors import ConfigError, WeightsError  # noqa: E402
 from hardmatch.registry import build_matcher  # noqa: E402
 
 
-@pytest.fixture
-def empty_hub(tmp_path, monkeypatch):
-    home = tmp_path / "torch_home"
-    monkeypatch.setenv("TORCH_HOME", str(home))
-    return home / "hub" / "checkpoints"
-
-
 def _no_network(*a, **k):
     raise AssertionError(f"tried to download: {a[:1]}")
 
@@ -84,12 +77,12 @@ def test_wiring_loma_match_and_locate_meet_the_contract(loma_b128_hub, monkeypat
     assert np.isfinite(pred[valid]).all()
 
 
-def test_loma_offline_without_weights_is_one_clear_error(empty_hub, monkeypatch):
+def test_loma_offline_without_weights_is_one_clear_error(hub, monkeypatch):
     monkeypatch.setattr(torch.hub, "download_url_to_file", _no_network)
     with pytest.raises(WeightsError) as e:
         build_matcher("loma-g", device="cpu")
     msg = str(e.value)
-    for needle in ("loma_G.pth", "dad.pth", "dinov2_vitl14_pretrain.pth", str(empty_hub / "loma_G.pth"),
+    for needle in ("loma_G.pth", "dad.pth", "dinov2_vitl14_pretrain.pth", str(hub / "loma_G.pth"),
                    "https://github.com/davnords/storage/releases/download/loma/loma_G.pth",
                    "hardmatch weights import PATH"):
         assert needle in msg
@@ -134,7 +127,7 @@ def test_bad_options_are_config_errors(loma_b128_hub, monkeypatch):
         build_matcher("aliked-lg", overrides={"no_such_option": 1})
 
 
-def test_roma_offline_without_weights_is_one_clear_error(empty_hub):
+def test_roma_offline_without_weights_is_one_clear_error(hub):
     with pytest.raises(WeightsError) as e:
         build_matcher("roma", device="cpu")
     msg = str(e.value)
@@ -143,20 +136,20 @@ def test_roma_offline_without_weights_is_one_clear_error(empty_hub):
     assert "hardmatch weights import PATH" in msg
 
 
-def test_romav2_offline_without_weights_is_one_clear_error(empty_hub):
+def test_romav2_offline_without_weights_is_one_clear_error(hub):
     with pytest.raises(WeightsError) as e:
         build_matcher("romav2", device="cpu")
     assert "romav2.0.1.pt" in str(e.value) and "hardmatch weights import PATH" in str(e.value)
 
 
-def test_romav2_without_the_dinov3_code_says_where_it_belongs(empty_hub):
-    empty_hub.mkdir(parents=True)
-    torch.save({"w": torch.zeros(1)}, empty_hub / "romav2.0.1.pt")  # stands in for the real file
+def test_romav2_without_the_dinov3_code_says_where_it_belongs(hub):
+    hub.mkdir(parents=True)
+    torch.save({"w": torch.zeros(1)}, hub / "romav2.0.1.pt")  # stands in for the real file
     with pytest.raises(WeightsError) as e:
         build_matcher("romav2", device="cpu")
     msg = str(e.value)
     assert "facebookresearch_dinov3_adc254450203739c8149213a7a69d8d905b4fcfa" in msg
-    assert str(empty_hub.parent) in msg
+    assert str(hub.parent) in msg
 
 
 @pytest.mark.slow

@@ -17,14 +17,6 @@ from hardmatch.registry import get_spec  # noqa: E402
 from hardmatch.weights import cache_path, require  # noqa: E402
 
 
-@pytest.fixture
-def hub(tmp_path, monkeypatch):
-    """An empty torch home; returns its checkpoint folder (for the CLI, pass ``env``)."""
-    home = tmp_path / "torch_home"
-    monkeypatch.setenv("TORCH_HOME", str(home))
-    return home / "hub" / "checkpoints"
-
-
 def _env(hub: Path, **extra) -> dict:
     return {"TORCH_HOME": str(hub.parent.parent), **extra}
 
