@@ -162,24 +162,28 @@ METHODS: tuple[MethodSpec, ...] = (
         config={"variant": "B128", **_LOMA_CFG}, extra="loma", convention="corner",
         weights=(W_DAD, W_LOMA_B128), requires=("loma",),
         description="LoMa-B128 (DaD keypoints, DeDoDe-B descriptor, 128-d)", paper_mAA10=48.2,
+        supports_locate=True,
     ),
     MethodSpec(
         name="loma-b", family="loma", factory="baselines.loma:LoMaMatcher",
         config={"variant": "B", **_LOMA_CFG}, extra="loma", convention="corner",
         weights=(W_DAD, W_DINOV2_L, W_LOMA_B), requires=("loma",),
         description="LoMa-B (DaD keypoints, DeDoDe-G descriptor)", paper_mAA10=51.1,
+        supports_locate=True,
     ),
     MethodSpec(
         name="loma-l", family="loma", factory="baselines.loma:LoMaMatcher",
         config={"variant": "L", **_LOMA_CFG}, extra="loma", convention="corner",
         weights=(W_DAD, W_DINOV2_L, W_LOMA_L), requires=("loma",),
         description="LoMa-L (DaD keypoints, DeDoDe-G descriptor)", paper_mAA10=53.5,
+        supports_locate=True,
     ),
     MethodSpec(
         name="loma-g", family="loma", factory="baselines.loma:LoMaMatcher",
         config={"variant": "G", **_LOMA_CFG}, extra="loma", convention="corner",
         weights=(W_DAD, W_DINOV2_L, W_LOMA_G), requires=("loma",),
         description="LoMa-G (DaD keypoints, DeDoDe-G descriptor), the paper's best", paper_mAA10=54.3,
+        supports_locate=True,
     ),
     # dense -----------------------------------------------------------------------------------
     MethodSpec(

@@ -37,6 +37,10 @@ def test_preset_keys_are_exactly_the_adapter_options(spec):
     assert set(spec.config) == params, f"{spec.name}: preset keys drift from {cls.__name__} options"
     assert cls.convention == spec.convention
     assert all(w in ALL_WEIGHTS for w in spec.weights)
+    if spec.supports_locate:
+        from hardmatch.matcher import Matcher
+
+        assert cls._locate is not Matcher._locate, f"{spec.name} claims the correspondence protocol"
 
 
 def test_paper_settings_of_loma():
