@@ -9,8 +9,10 @@ pairs run; with ``--pairs 0`` all pairs of the split.
     python benchmarks/baselines_cpu.py --data ../shared/data/adelaidermf --pairs 0 --settings cpu
     python benchmarks/baselines_cpu.py --methods aliked-lg --settings paper --pairs 3
 
-Results are merged into ``benchmarks/results/baselines.json`` (one entry per method+setting,
-replaced when rerun), with the machine, the load average while it ran and the versions.
+Results are merged into ``benchmarks/results/baselines.json`` (one entry per method, setting
+and pair count: ``aliked-lg/cpu`` for all pairs, ``aliked-lg/paper/first3`` for the first 3;
+replaced when rerun), with the machine and the load average while it ran. The machine is shared:
+compare speeds only between entries of similar load.
 """
 from __future__ import annotations
 
@@ -101,7 +103,8 @@ def main(argv: list[str] | None = None) -> int:
                 continue
             entry = json.loads(p.stdout.strip().splitlines()[-1])
             entry["load_avg_1min"] = [load0, os.getloadavg()[0]]
-            results["entries"][f"{method}/{setting}"] = entry
+            key = f"{method}/{setting}" + (f"/first{a.pairs}" if a.pairs else "")
+            results["entries"][key] = entry
             print(f"{method:10s} {setting:6s} {entry['pairs']:3d} pairs  {entry['pairs_per_s']:.3f} pairs/s  "
                   f"median {entry['match_s_median']:.2f} s  peak {entry['peak_rss_mb']:.0f} MB  "
                   f"mAA@10px {100 * entry['mAA@10px']:.1f}", flush=True)

@@ -2,7 +2,7 @@
 the pixel convention, and better epipolar accuracy than the official fallback F.
 
 CPU-friendly settings (the test is about wiring and conventions, not the paper's numbers):
-LightGlue at 640 px and 1024 keypoints, XFeat at 2048 keypoints; classical methods at their
+LightGlue at 512 px and 512 keypoints, XFeat at 1024 keypoints; classical methods at their
 presets.
 """
 from __future__ import annotations
@@ -17,10 +17,10 @@ from hardmatch.registry import build_matcher, get_spec
 
 FAST = {
     "sift": {}, "rootsift": {}, "orb": {}, "akaze": {},
-    "aliked-lg": {"max_keypoints": 1024, "resize": 640},
-    "disk-lg": {"max_keypoints": 1024, "resize": 640},
-    "xfeat": {"top_k": 2048},
-    "xfeat-lg": {"top_k": 2048},
+    "aliked-lg": {"max_keypoints": 512, "resize": 512},
+    "disk-lg": {"max_keypoints": 512, "resize": 512},
+    "xfeat": {"top_k": 1024},
+    "xfeat-lg": {"top_k": 1024},
 }
 TORCH_METHODS = {"aliked-lg", "disk-lg", "xfeat", "xfeat-lg"}
 PAIRS = ("adelaidermf/bonhall", "adelaidermf/glasscasea")
