@@ -39,14 +39,15 @@ from hardmatch.matcher import Matcher
 from hardmatch.weights import require
 
 from ._common import check_import_device, normalized_to_pixels, to_numpy, torch_device
-from .catalog import W_DAD, W_DINOV2_L, W_LOMA_B, W_LOMA_B128, W_LOMA_G, W_LOMA_L
+from .catalog import METHODS
 
-#: variant -> (loma preset class name, weight files, method name)
+#: variant -> loma's preset class
+PRESETS = {"B128": "LoMaB128", "B": "LoMaB", "L": "LoMaL", "G": "LoMaG"}
+#: variant -> (preset class name, weight files, method name), the files read from the method
+#: table so that the two cannot drift
 VARIANTS: dict[str, tuple[str, tuple, str]] = {
-    "B128": ("LoMaB128", (W_DAD, W_LOMA_B128), "loma-b128"),
-    "B": ("LoMaB", (W_DAD, W_DINOV2_L, W_LOMA_B), "loma-b"),
-    "L": ("LoMaL", (W_DAD, W_DINOV2_L, W_LOMA_L), "loma-l"),
-    "G": ("LoMaG", (W_DAD, W_DINOV2_L, W_LOMA_G), "loma-g"),
+    s.config["variant"]: (PRESETS[s.config["variant"]], s.weights, s.name)
+    for s in METHODS if s.factory == "baselines.loma:LoMaMatcher"
 }
 
 
