@@ -240,16 +240,27 @@ class FakeCommons:
         self.stop()
 
     # -- helpers for tests --------------------------------------------------------------------
+    def settled_log(self, timeout: float = 5.0) -> list[dict]:
+        """The request log once every logged request has finished. A handler records its status
+        after the response is sent, so a client can see the response before the log does."""
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            with self._lock:
+                if all("end" in e for e in self.log):
+                    return list(self.log)
+            time.sleep(0.005)
+        return list(self.log)
+
     def api_calls(self) -> list[dict]:
-        return [e for e in self.log if e["kind"] == "api"]
+        return [e for e in self.settled_log() if e["kind"] == "api"]
 
     def media_calls(self) -> list[dict]:
-        return [e for e in self.log if e["kind"] == "media"]
+        return [e for e in self.settled_log() if e["kind"] == "media"]
 
     def max_overlap(self, kind: str) -> int:
         """Peak number of requests of ``kind`` in flight at once, from the log's start/end times."""
         ev = []
-        for e in self.log:
+        for e in self.settled_log():
             if e["kind"] == kind and "end" in e:
                 ev.append((e["start"], 1))
                 ev.append((e["end"], -1))
