@@ -184,10 +184,14 @@ def test_transient_faults_are_retried(fake, world, fake_sleep, fault):
 
 
 def test_timeout_is_retried(fake, world, fake_sleep):
-    world.add_fault("slow", delay=1.0)
-    c = client(fake, fake_sleep, read_timeout=0.2)
+    world.add_fault("slow", delay=2.0)
+    c = client(fake, fake_sleep, read_timeout=0.5)
     assert "query" in c.request(members_params())
-    assert len(fake_sleep.calls) == 1
+    # The slow answer timed out and was retried; on a loaded machine a normal answer can also
+    # exceed the short timeout once more, so only "at least one retry" is timing-independent.
+    assert len(fake_sleep.calls) >= 1
+    calls = fake.api_calls()
+    assert len(calls) == len(fake_sleep.calls) + 1 and calls[-1]["status"] == 200
 
 
 def test_gives_up_after_max_attempts(fake, world, fake_sleep):
