@@ -585,24 +585,10 @@ def read_wxbs_corrs(path: str | Path, *, convention: Convention = "corner") -> n
 
     The WxBS release does not state its pixel convention; ``convention`` names the one the file
     uses (``"center"`` adds 0.5). Raises :class:`DatasetError` naming file and line."""
-    from .dataset import read_text_file
+    from .dataset import parse_rows, read_text_file
 
     path = Path(path)
-    text = read_text_file(path)
-    rows = []
-    for lineno, line in enumerate(text.splitlines(), start=1):
-        s = line.split("#", 1)[0].replace(",", " ").split()
-        if not s:
-            continue
-        if len(s) != 4:
-            raise DatasetError(f"expected 4 numbers 'x1 y1 x2 y2', got {len(s)}", path, lineno)
-        try:
-            vals = [float(v) for v in s]
-        except ValueError:
-            raise DatasetError(f"not a number in {line.strip()!r}", path, lineno) from None
-        if not all(math.isfinite(v) for v in vals):
-            raise DatasetError(f"non-finite value in {line.strip()!r}", path, lineno)
-        rows.append(vals)
+    rows = parse_rows(read_text_file(path), path, names="x1 y1 x2 y2", comments=True)
     arr = np.asarray(rows, dtype=np.float64).reshape(-1, 4)
     return np.hstack([to_corner(arr[:, :2], convention), to_corner(arr[:, 2:], convention)])
 

@@ -48,8 +48,9 @@ def evaluate(matcher: Any, data: str | Path | None = None, split: str = "test", 
         factory = lambda: build_matcher(spec.name, device=device, overrides=dict(config or {}))  # noqa: E731
     else:
         method_name = name or getattr(matcher, "name", None) or type(matcher).__name__
-        cfg_resolved = dict(config if config is not None else (getattr(matcher, "cfg", None) or {}))
-        cfg_resolved = {k: v for k, v in cfg_resolved.items()} if isinstance(cfg_resolved, Mapping) else {"cfg": repr(cfg_resolved)}
+        raw = config if config is not None else (getattr(matcher, "cfg", None) or {})
+        # A matcher's cfg may be a dataclass (LoMa's Cfg): key the cache by its repr then.
+        cfg_resolved = dict(raw) if isinstance(raw, Mapping) else {"cfg": repr(raw)}
         factory = lambda: matcher  # noqa: E731
     def _run(out_dir: Path) -> dict:
         cfg = RunCfg(method=str(method_name), method_cfg=cfg_resolved, family=family, split=split,

@@ -161,21 +161,19 @@ def read_text_file(path: str | Path) -> str:
         raise DatasetError(f"cannot read file: {e}", path) from None
 
 
-def read_corresp(path: str | Path) -> np.ndarray:
-    """Read a ``corresp*.txt``: (N, 4) float32 rows ``xA yA xB yB`` (pixels, corner convention).
-
-    Parsed to the same float32 values as the official ``np.fromstring(..., sep=" ")``, but every
-    malformed line raises :class:`DatasetError` naming the file and the line.
-    """
-    path = Path(path)
-    text = read_text_file(path)
+def parse_rows(text: str, path: str | Path, *, names: str, comments: bool = False) -> list[list[float]]:
+    """Rows of whitespace-separated finite numbers, one row a line, as many as ``names`` has
+    words (e.g. ``"xA yA xB yB"``). Blank lines are skipped; with ``comments``, ``#`` starts a
+    comment and commas separate like spaces. Raises :class:`DatasetError` naming file and line."""
+    n = len(names.split())
     rows: list[list[float]] = []
     for lineno, line in enumerate(text.splitlines(), start=1):
-        if not line.strip():
+        body = line.split("#", 1)[0].replace(",", " ") if comments else line
+        parts = body.split()
+        if not parts:
             continue
-        parts = line.split()
-        if len(parts) != 4:
-            raise DatasetError(f"expected 4 numbers 'xA yA xB yB', got {len(parts)}", path, lineno)
+        if len(parts) != n:
+            raise DatasetError(f"expected {n} numbers '{names}', got {len(parts)}", path, lineno)
         try:
             vals = [float(p) for p in parts]
         except ValueError:
@@ -183,6 +181,16 @@ def read_corresp(path: str | Path) -> np.ndarray:
         if not all(np.isfinite(vals)):
             raise DatasetError(f"non-finite value in {line.strip()!r}", path, lineno)
         rows.append(vals)
+    return rows
+
+
+def read_corresp(path: str | Path) -> np.ndarray:
+    """Read a ``corresp*.txt``: (N, 4) float32 rows ``xA yA xB yB`` (pixels, corner convention).
+
+    Parsed to the same float32 values as the official ``np.fromstring(..., sep=" ")``, but every
+    malformed line raises :class:`DatasetError` naming the file and the line.
+    """
+    rows = parse_rows(read_text_file(path), path, names="xA yA xB yB")
     if not rows:
         return np.zeros((0, 4), dtype=np.float32)
     return np.asarray(rows, dtype=np.float64).astype(np.float32)

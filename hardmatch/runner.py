@@ -33,7 +33,7 @@ from .atomic import append_line, atomic_savez, atomic_write_json, atomic_write_t
 from .dataset import GROUPS, Dataset, Pair, PairGT, load_gt, open_dataset
 from .errors import ConfigError, DatasetError, HardMatchError, RunError
 from .geometry import EstimatorCfg, estimate_fundamental, symmetric_epipolar_distance
-from .matcher import BenchmarkMatcher, Matcher, check_matches
+from .matcher import Matcher, check_matches
 from .metrics import (THRESHOLDS_PX, aggregate, maa, mean_curve, pck_curve, point_error_pck,
                       summarize_curve, CORR_THRESHOLDS_PX)
 from .provenance import hardware, versions
@@ -534,7 +534,8 @@ def build_results(cfg: RunCfg, run: Run, records: list[PairRecord], *, wall_s: f
         def corr_agg(members: Mapping[str, list[str]]) -> dict:
             out = {}
             for name, ks in members.items():
-                sel = [r.score for r in scored if r.pair.key in set(ks)]
+                keys_in = set(ks)
+                sel = [r.score for r in scored if r.pair.key in keys_in]
                 if sel:
                     out[name] = {"pairs": len(sel), **{k: float(np.mean([s[k] for s in sel])) for k in keys}}
             return out

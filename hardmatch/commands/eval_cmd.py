@@ -53,7 +53,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from ..registry import build_matcher, get_spec, parse_overrides
-    from ..runner import RunCfg, evaluate_run, shard_suffix
+    from ..runner import RunCfg, evaluate_run, run_dir_for, shard_suffix
     from ..matcher import resolve_device
     from ..summary import format_results
 
@@ -78,8 +78,6 @@ def run(args: argparse.Namespace) -> int:
                  retry_failed=args.retry_failed, progress=not args.no_progress, device=device)
     res = evaluate_run(cfg, data, matcher_factory=lambda: build_matcher(spec.name, device=device, overrides=overrides),
                        matches_dir=args.matches)
-    from ..runner import run_dir_for
-
     rdir = run_dir_for(cfg, res["dataset"]["fingerprint"])
     sfx = shard_suffix(cfg.shard)
     per_pair = args.per_pair or res["counts"]["pairs_split"] <= 100

@@ -11,10 +11,8 @@ import time
 from pathlib import Path
 
 import numpy as np
-import pytest
 
 import hardmatch
-from hardmatch.geometry import EstimatorCfg
 from tests.conftest import REPO
 
 
